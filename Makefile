@@ -1,0 +1,45 @@
+# Two commands set everything up on a fresh machine: `make demo` and `make test`.
+# Both build the virtual environment (.venv) first if it is missing or out of date.
+
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.semmap-installed
+# pip flags for the environment build; outside this workplace add the PyTorch CPU index, e.g.
+#   make test PIP_FLAGS="--extra-index-url https://download.pytorch.org/whl/cpu"
+PIP_FLAGS ?=
+
+.PHONY: all demo test bench env lock clean
+
+all: test
+
+$(STAMP): requirements.lock pyproject.toml .ci/system-deps.sh
+	@bash .ci/system-deps.sh
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "semmap: $(PYTHON) not found; install Python 3.11 or run make PYTHON=/path/to/python3.11" >&2; exit 1; }
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check $(PIP_FLAGS) -r requirements.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@$(BIN)/python -c "import open3d, semmap, torch; assert torch.version.cuda is None, 'torch is a CUDA build'" \
+		|| { echo "semmap: the environment was built but does not import, or torch is not the CPU build; see environment.md" >&2; exit 1; }
+	@touch $(STAMP)
+
+env: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/semmap eval semmap/data/examples/miniroom_1_perturbed_results.json --per-class --json outputs/demo/scores.json
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python experiments/bench_omq.py
+
+# Re-resolve the pins in pyproject.toml into requirements.lock (needs the package registry).
+lock:
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet $(PIP_FLAGS) setuptools==84.2.1 -e ".[test]"
+	.venv-lock/bin/python -m pip freeze --exclude-editable --all | grep -v '^semmap' > requirements.lock
+	rm -rf .venv-lock
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

@@ -1,0 +1,331 @@
+"""Object Map Quality (OMQ), the RVSU challenge metric, reproduced from the official BenchBot code.
+
+The official implementation (benchbot-addons/eval_omq) is the reference: every step below follows it,
+including its quirks (``docs``: the project's ``shared/specs/omq.md``):
+
+- the evaluation class list is the GT class list in alphabetical order with background moved last;
+- result class names are looked up lower-cased, directly or through the GT's synonyms; unknown names and
+  any missing probability mass go to background, totals above 1 are renormalised;
+- spatial quality is the axis-aligned 3D IoU (yaw ignored), label quality the probability of the GT class,
+  pairwise quality their geometric mean; all three are stored as float32 costs ``1 - q``;
+- proposals are assigned to GT objects one-to-one by the Hungarian method on ``1 - pairwise``;
+- an unmatched proposal mostly inside a same-class ``isgroup`` GT is ignored, any other unmatched proposal
+  is a false positive costing its largest non-background probability;
+- several results files are combined by the plain mean of their scores.
+
+Where the official code crashes, semmap decides instead (each case is tested):
+
+- a synonym that points at another synonym (``diningtable -> dining table -> table``) is followed to the
+  end of the chain (the official code raises KeyError);
+- a ground truth without ``synonyms`` is read as having no synonyms (official: KeyError), see
+  ``semmap.io.benchbot.parse_ground_truth``;
+- ``label_probs`` of the wrong length, negative extents or probabilities, and a GT object whose class is
+  not in the class list are rejected with an ``InputError`` naming the file and the field.
+
+Everything is vectorised over GT x proposal pairs; the only Python loop runs over the assigned pairs.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+
+from semmap.errors import InputError
+from semmap.io.benchbot import ResultsFile, load_ground_truths
+from semmap.types import GroundTruthMap, ObjectMap, Scores
+
+log = logging.getLogger(__name__)
+
+BACKGROUND = "background"
+
+#: The share of a proposal's volume that must lie inside an ``isgroup`` GT box for the proposal to be ignored.
+GROUP_INSIDE_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class ClassVocabulary:
+    """The evaluation class list (alphabetical, background last) and the name lookup into it."""
+
+    classes: tuple[str, ...]
+    synonyms: dict[str, str]
+
+    @classmethod
+    def from_ground_truths(cls, gts: list[GroundTruthMap]) -> "ClassVocabulary":
+        """Merge the GT class lists as the official code does; only the first GT's synonyms are used."""
+        names = sorted({c for gt in gts for c in gt.class_list})
+        synonyms = dict(gts[0].synonyms) if gts else {}
+        bg = [c for c in names if c == BACKGROUND or synonyms.get(c) == BACKGROUND]
+        if len(bg) > 1:
+            raise InputError(f"more than one class list entry means background: {bg}", field="ground_truth.class_list")
+        names = [c for c in names if c not in bg] + (bg or [BACKGROUND])
+        return cls(tuple(names), synonyms)
+
+    @property
+    def background(self) -> int:
+        """Index of the background class (always the last)."""
+        return len(self.classes) - 1
+
+    def lookup(self, name: str) -> int | None:
+        """Index of ``name`` (lower-cased, through synonym chains), or None if it names no class."""
+        index = {c: i for i, c in enumerate(self.classes)}
+        n, seen = name.lower(), set()
+        while n not in index and n in self.synonyms and n not in seen:
+            seen.add(n)
+            n = self.synonyms[n]
+        return index.get(n)
+
+
+def sanitise_label_probs(object_map: ObjectMap, vocab: ClassVocabulary) -> np.ndarray:
+    """Re-express each proposal's distribution over the evaluation classes, as the official code does.
+
+    Names that resolve to no class add to background; duplicate names and synonyms add up; a row summing
+    to more than 1 is normalised, a row summing to less gets the rest as background.
+    """
+    k = len(vocab.classes)
+    targets = [vocab.lookup(c) for c in object_map.class_list]
+    remap = np.zeros((len(object_map.class_list), k))
+    remap[np.arange(len(targets)), [vocab.background if t is None else t for t in targets]] = 1.0
+    probs = object_map.label_probs @ remap
+    total = probs.sum(axis=1, keepdims=True)
+    over = total[:, 0] > 1
+    probs[over] /= total[over]
+    probs[~over, vocab.background] += 1.0 - total[~over, 0]
+    return probs
+
+
+def box_overlaps(c_a: np.ndarray, e_a: np.ndarray, c_b: np.ndarray, e_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairwise axis-aligned intersection volumes (A x B) and IoUs of boxes given by centroid and full extent."""
+    lo = np.maximum((c_a - e_a / 2)[:, None], (c_b - e_b / 2)[None])
+    hi = np.minimum((c_a + e_a / 2)[:, None], (c_b + e_b / 2)[None])
+    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=-1)
+    union = np.prod(e_a, axis=1)[:, None] + np.prod(e_b, axis=1)[None] - inter
+    iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    return inter, iou
+
+
+def _as_float32_quality(q: np.ndarray) -> np.ndarray:
+    """A quality as the official code holds it: stored as the float32 cost 1 - q, read back as 1 - cost."""
+    return np.float32(1.0) - (1.0 - q).astype(np.float32)
+
+
+def gt_class_ids(gt: GroundTruthMap, vocab: ClassVocabulary, path: str | Path | None = None) -> np.ndarray:
+    """Evaluation class index of every GT object; an unknown class is an InputError naming the object."""
+    ids = []
+    for i, cls in enumerate(gt.classes):
+        j = vocab.lookup(cls)
+        if j is None:
+            raise InputError(f"class {cls!r} is not in the class list or synonyms",
+                             field=f"ground_truth.objects[{i}].class", path=path)
+        ids.append(j)
+    return np.array(ids, dtype=int)
+
+
+def score_map(gt: GroundTruthMap, proposals: ObjectMap, vocab: ClassVocabulary | None = None,
+              gt_path: str | Path | None = None) -> Scores:
+    """OMQ of one proposal map against one ground truth, with per-object and per-class tables."""
+    vocab = vocab or ClassVocabulary.from_ground_truths([gt])
+    k, n_g, n_p = len(vocab.classes), len(gt), len(proposals)
+    gt_cls = gt_class_ids(gt, vocab, gt_path)
+    probs = sanitise_label_probs(proposals, vocab)
+    confidence = probs[:, : k - 1].max(axis=1) if n_p else np.zeros(0)
+    pred_cls = probs[:, : k - 1].argmax(axis=1) if n_p else np.zeros(0, dtype=int)
+
+    inter, iou = box_overlaps(gt.centroids, gt.extents, proposals.centroids, proposals.extents)
+    label = probs[:, gt_cls].T.astype(np.float32).astype(np.float64)  # (G, P): the official code holds it as float32
+    pairwise = np.sqrt(label * iou)
+    q_f = _as_float32_quality(pairwise)
+    iou_f = _as_float32_quality(iou)
+    label_f = _as_float32_quality(label)
+
+    if n_g == 0 or n_p == 0:
+        rows = cols = np.zeros(0, dtype=int)
+        tp_mask = np.zeros(0, dtype=bool)
+        fp_list = list(range(n_p))
+        ignored: list[int] = []
+        fn_gt = list(range(n_g))
+    else:
+        n = max(n_g, n_p)
+        cost = np.ones((n, n), dtype=np.float32)
+        cost[:n_g, :n_p] = 1.0 - pairwise
+        rows, cols = linear_sum_assignment(cost)
+        q_full = np.float32(1.0) - cost
+        tp_mask = q_full[rows, cols] > 0
+        fn_gt, fp_list, ignored = [], [], []
+        col_has_quality = q_full.sum(axis=0) > 0
+        best_gt = q_full.argmax(axis=0)
+        p_vol = np.prod(proposals.extents, axis=1)
+        for r, c, tp in zip(rows, cols, tp_mask):
+            if tp:
+                continue
+            if r < n_g:
+                fn_gt.append(int(r))
+            if c < n_p:
+                b = best_gt[c]
+                if (col_has_quality[c] and b < n_g and gt.isgroup[b] and pred_cls[c] == gt_cls[b]
+                        and p_vol[c] > 0 and inter[b, c] / p_vol[c] >= GROUP_INSIDE_FRACTION):
+                    ignored.append(int(c))
+                    continue
+                fp_list.append(int(c))
+        real = rows < n_g
+        rows, cols, tp_mask = rows[real], cols[real], tp_mask[real]
+
+    tp_rows, tp_cols = rows[tp_mask], cols[tp_mask]
+    tp = int(tp_mask.sum())
+    # float32 sums over every assigned GT row (non-TP entries zeroed), in row order: the official
+    # summation order, which decides the last float32 bits on large maps.
+    real_cols = np.minimum(cols, max(n_p - 1, 0))
+    sum_q, sum_s, sum_l = (float(np.sum(np.where(tp_mask, table[rows, real_cols], np.float32(0)), dtype=np.float32))
+                           for table in (q_f, iou_f, label_f))
+    fn, fp = len(fn_gt), len(fp_list)
+    fp_cost = float(confidence[fp_list].sum()) if fp else 0.0
+    denom = tp + fn + fp_cost
+    matched = {int(r): int(c) for r, c in zip(tp_rows, tp_cols)}
+
+    per_object = _per_object_table(gt, gt_cls, vocab, matched, q_f, iou_f, label_f, fp_list, ignored,
+                                   pred_cls, confidence, iou)
+    return Scores(
+        omq=sum_q / denom if denom > 0 else 0.0,
+        avg_pairwise=sum_q / tp if tp else 0.0,
+        avg_label=sum_l / tp if tp else 0.0,
+        avg_spatial=sum_s / tp if tp else 0.0,
+        avg_fp_quality=(fp - fp_cost) / fp if fp else 1.0,
+        tp=tp, fp=fp, fn=fn, fp_cost=fp_cost,
+        environment=gt.environment.key,
+        per_object=per_object,
+        per_class=per_class_table(per_object),
+    )
+
+
+def _per_object_table(gt, gt_cls, vocab, matched, q_f, iou_f, label_f, fp_list, ignored, pred_cls, confidence,
+                      iou) -> pd.DataFrame:
+    """One row per GT object (TP or FN) and per unmatched proposal (FP or ignored group member)."""
+    g_idx = np.arange(len(gt))
+    m = np.array([matched.get(int(g), -1) for g in g_idx], dtype=int)
+    has = m >= 0
+    pick = lambda table: np.where(has, table[g_idx, np.maximum(m, 0)] if table.size else 0.0, np.nan)  # noqa: E731
+    gt_rows = pd.DataFrame({
+        "environment": gt.environment.key,
+        "kind": "gt",
+        "gt_index": g_idx,
+        "gt_id": list(gt.ids),
+        "gt_class": [vocab.classes[c] for c in gt_cls],
+        "isgroup": gt.isgroup,
+        "proposal": pd.array(np.where(has, m, -1), dtype="Int64").astype("Int64"),
+        "pred_class": [vocab.classes[pred_cls[j]] if j >= 0 else None for j in m],
+        "iou": pick(iou_f),
+        "label": pick(label_f),
+        "pairwise": pick(q_f),
+        "fp_cost": 0.0,
+        "status": np.where(has, "TP", "FN"),
+    })
+    gt_rows.loc[~has, "proposal"] = pd.NA
+    unmatched = list(fp_list) + list(ignored)
+    best = [int(iou[:, c].argmax()) if len(gt) else -1 for c in unmatched]
+    prop_rows = pd.DataFrame({
+        "environment": gt.environment.key,
+        "kind": "proposal",
+        "gt_index": pd.array([b if b >= 0 and iou[b, c] > 0 else pd.NA for b, c in zip(best, unmatched)],
+                             dtype="Int64"),
+        "gt_id": [gt.ids[b] if b >= 0 and iou[b, c] > 0 else None for b, c in zip(best, unmatched)],
+        "gt_class": [vocab.classes[gt_cls[b]] if b >= 0 and iou[b, c] > 0 else None for b, c in zip(best, unmatched)],
+        "isgroup": [bool(gt.isgroup[b]) if b >= 0 and iou[b, c] > 0 else False for b, c in zip(best, unmatched)],
+        "proposal": pd.array(unmatched, dtype="Int64"),
+        "pred_class": [vocab.classes[pred_cls[c]] for c in unmatched],
+        "iou": [float(iou[b, c]) if b >= 0 else 0.0 for b, c in zip(best, unmatched)],
+        "label": np.nan,
+        "pairwise": np.nan,
+        "fp_cost": [float(confidence[c]) for c in fp_list] + [0.0] * len(ignored),
+        "status": ["FP"] * len(fp_list) + ["ignored"] * len(ignored),
+    })
+    frames = [f for f in (gt_rows, prop_rows) if len(f)]
+    if not frames:
+        return gt_rows
+    return pd.concat(frames, ignore_index=True)
+
+
+def per_class_table(per_object: pd.DataFrame) -> pd.DataFrame:
+    """Per-class counts and qualities; the class OMQs decompose the map OMQ.
+
+    A GT row counts for its GT class, an FP for its predicted (top non-background) class. ``omq`` is the
+    class's ``sum pairwise / (TP + FN + FP cost)``: the numerators and denominators add up to the map's.
+    For a proposal row, ``iou`` is its best overlap with any GT object (not a quality of a match).
+    """
+    cols = ["environment", "class", "n_gt", "tp", "fn", "fp", "fp_cost", "sum_pairwise", "omq", "avg_pairwise",
+            "avg_spatial", "avg_label"]
+    if per_object.empty:
+        return pd.DataFrame(columns=cols)
+    df = per_object.assign(cls=np.where(per_object["kind"] == "gt", per_object["gt_class"], per_object["pred_class"]))
+    rows = []
+    for (env, cls), g in df.groupby(["environment", "cls"], sort=True):
+        is_gt = g["kind"] == "gt"
+        tp_rows = g[g["status"] == "TP"]
+        tp, fn = len(tp_rows), int((g["status"] == "FN").sum())
+        fp, fp_cost = int((g["status"] == "FP").sum()), float(g["fp_cost"].sum())
+        sum_q = float(tp_rows["pairwise"].sum())
+        denom = tp + fn + fp_cost
+        rows.append({
+            "environment": env, "class": cls, "n_gt": int(is_gt.sum()), "tp": tp, "fn": fn, "fp": fp,
+            "fp_cost": fp_cost, "sum_pairwise": sum_q, "omq": sum_q / denom if denom > 0 else 0.0,
+            "avg_pairwise": sum_q / tp if tp else np.nan,
+            "avg_spatial": float(tp_rows["iou"].mean()) if tp else np.nan,
+            "avg_label": float(tp_rows["label"].mean()) if tp else np.nan,
+        })
+    return pd.DataFrame(rows, columns=cols)
+
+
+def evaluate(results: ResultsFile, ground_truths: list[GroundTruthMap]) -> Scores:
+    """The official ``evaluate`` for one results file: its map scored against the first ground truth.
+
+    ``ground_truths`` holds one GT per entry of the file's ``environment_details``; all of them contribute
+    to the class list, only the first is scored (semantic SLAM).
+    """
+    if not ground_truths:
+        raise InputError("no ground truth given for this results file", path=results.path)
+    vocab = ClassVocabulary.from_ground_truths(ground_truths)
+    return score_map(ground_truths[0], results.object_map, vocab)
+
+
+def combine(scores: list[Scores]) -> Scores:
+    """Several environments' scores as the official ``combine`` does: the plain mean of each number.
+
+    The counts (TP, FP, FN, FP cost) are summed for information; the tables are concatenated.
+    """
+    if not scores:
+        raise ValueError("combine() needs at least one score")
+    if len(scores) == 1:
+        return scores[0]
+    mean = {key: float(np.mean([getattr(s, key) for s in scores]))
+            for key in ("omq", "avg_pairwise", "avg_label", "avg_spatial", "avg_fp_quality")}
+    return Scores(
+        **mean,
+        tp=sum(s.tp for s in scores), fp=sum(s.fp for s in scores), fn=sum(s.fn for s in scores),
+        fp_cost=float(sum(s.fp_cost for s in scores)),
+        environment="mean",
+        per_object=pd.concat([s.per_object for s in scores], ignore_index=True),
+        per_class=pd.concat([s.per_class for s in scores], ignore_index=True),
+    )
+
+
+def evaluate_files(results: list[ResultsFile], ground_truth: str | Path | None = None) -> tuple[list[Scores], Scores]:
+    """Score results files as ``benchbot_eval --method omq`` does: each against its environments' GTs.
+
+    ``ground_truth`` is a GT file or a folder of them (None: the bundled develop ground truths); a file's
+    environment ``name:variant`` picks the GT. Returns each file's scores and their combination.
+    """
+    gts = load_ground_truths(ground_truth)
+    per_file = []
+    for res in results:
+        matched = []
+        for i, env in enumerate(res.environments):
+            if env.key not in gts:
+                known = ", ".join(sorted(gts))
+                raise InputError(f"no ground truth for environment {env.key!r} (known: {known})",
+                                 field=f"environment_details[{i}].name", path=res.path)
+            matched.append(gts[env.key])
+        per_file.append(evaluate(res, matched))
+    return per_file, combine(per_file)

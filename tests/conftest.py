@@ -1,0 +1,48 @@
+"""Shared fixtures: the reference OMQ vectors and small builders for maps."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from semmap.io.benchbot import DEFAULT_CLASS_LIST
+
+DATA = Path(__file__).parent / "data"
+VECTORS = sorted((DATA / "omq_vectors").glob("*.json"))
+
+
+def load_vector(name: str) -> dict:
+    """One reference case by file stem."""
+    return json.loads((DATA / "omq_vectors" / f"{name}.json").read_text())
+
+
+def one_hot(cls: str, p: float = 1.0) -> list[float]:
+    """A label_probs list over the default class list with ``p`` on ``cls``."""
+    probs = [0.0] * len(DEFAULT_CLASS_LIST)
+    probs[DEFAULT_CLASS_LIST.index(cls)] = p
+    return probs
+
+
+def results_doc(objects: list[dict], env=("miniroom", 1), class_list=DEFAULT_CLASS_LIST) -> dict:
+    """A minimal valid results document."""
+    return {
+        "task_details": {"name": "semantic_slam:passive:ground_truth", "results_format": "object_map"},
+        "environment_details": [{"name": env[0], "variant": env[1]}],
+        "results": {"class_list": list(class_list), "objects": objects},
+    }
+
+
+def gt_doc(objects: list[dict], env=("testroom", 1), synonyms=None) -> dict:
+    """A minimal valid ground-truth document."""
+    gt = {"class_list": list(DEFAULT_CLASS_LIST), "objects": objects}
+    gt["synonyms"] = {} if synonyms is None else synonyms
+    return {"environment": {"name": env[0], "variant": env[1]}, "format": {"name": "object_map_ground_truth"},
+            "ground_truth": gt}
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(0)
