@@ -259,23 +259,25 @@ def per_class_table(per_object: pd.DataFrame) -> pd.DataFrame:
             "avg_spatial", "avg_label"]
     if per_object.empty:
         return pd.DataFrame(columns=cols)
-    df = per_object.assign(cls=np.where(per_object["kind"] == "gt", per_object["gt_class"], per_object["pred_class"]))
-    rows = []
-    for (env, cls), g in df.groupby(["environment", "cls"], sort=True):
-        is_gt = g["kind"] == "gt"
-        tp_rows = g[g["status"] == "TP"]
-        tp, fn = len(tp_rows), int((g["status"] == "FN").sum())
-        fp, fp_cost = int((g["status"] == "FP").sum()), float(g["fp_cost"].sum())
-        sum_q = float(tp_rows["pairwise"].sum())
-        denom = tp + fn + fp_cost
-        rows.append({
-            "environment": env, "class": cls, "n_gt": int(is_gt.sum()), "tp": tp, "fn": fn, "fp": fp,
-            "fp_cost": fp_cost, "sum_pairwise": sum_q, "omq": sum_q / denom if denom > 0 else 0.0,
-            "avg_pairwise": sum_q / tp if tp else np.nan,
-            "avg_spatial": float(tp_rows["iou"].mean()) if tp else np.nan,
-            "avg_label": float(tp_rows["label"].mean()) if tp else np.nan,
-        })
-    return pd.DataFrame(rows, columns=cols)
+    status = per_object["status"]
+    tp = status == "TP"
+    df = pd.DataFrame({
+        "environment": per_object["environment"],
+        "class": np.where(per_object["kind"] == "gt", per_object["gt_class"], per_object["pred_class"]),
+        "n_gt": per_object["kind"] == "gt", "tp": tp, "fn": status == "FN", "fp": status == "FP",
+        "fp_cost": per_object["fp_cost"], "sum_pairwise": per_object["pairwise"].where(tp, 0.0),
+        "sum_spatial": per_object["iou"].where(tp, 0.0), "sum_label": per_object["label"].where(tp, 0.0),
+    })
+    out = df.groupby(["environment", "class"], sort=True).sum().reset_index()
+    counts = ["n_gt", "tp", "fn", "fp"]
+    out[counts] = out[counts].astype(int)
+    denom = out["tp"] + out["fn"] + out["fp_cost"]
+    n_tp = out["tp"].where(out["tp"] > 0)
+    out["omq"] = (out["sum_pairwise"] / denom.where(denom > 0)).fillna(0.0)
+    out["avg_pairwise"] = out["sum_pairwise"] / n_tp
+    out["avg_spatial"] = out.pop("sum_spatial") / n_tp
+    out["avg_label"] = out.pop("sum_label") / n_tp
+    return out[cols]
 
 
 def evaluate(results: ResultsFile, ground_truths: list[GroundTruthMap]) -> Scores:
