@@ -11,9 +11,10 @@ declare -A PKG=(
   [libudev.so.1]=libudev1
 )
 
+LDCONFIG=$(command -v ldconfig || echo /sbin/ldconfig)
 missing=()
 for lib in "${!PKG[@]}"; do
-  ldconfig -p 2>/dev/null | grep -q "${lib}" || missing+=("${PKG[$lib]}")
+  "$LDCONFIG" -p 2>/dev/null | grep -q "${lib}" || missing+=("${PKG[$lib]}")
 done
 [ ${#missing[@]} -eq 0 ] && exit 0
 

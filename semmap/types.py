@@ -11,6 +11,7 @@ Object maps are stored as arrays (one row per object) rather than lists of objec
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -209,7 +210,8 @@ class GroundTruthMap:
     """BenchBot's ``object_map_ground_truth``: labelled cuboids of one environment, with its class vocabulary.
 
     ``synonyms`` maps alternative class names to canonical ones (``sofa`` -> ``couch``); ``isgroup`` marks
-    objects that stand for a group (book stacks), which OMQ treats specially.
+    objects that stand for a group (book stacks), which OMQ treats specially. ``path`` is the file it was
+    read from, for error messages.
     """
 
     environment: Environment
@@ -222,6 +224,7 @@ class GroundTruthMap:
     ids: tuple[str, ...]
     start_pose: np.ndarray | None = None
     trajectory_poses: np.ndarray | None = None
+    path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.classes)

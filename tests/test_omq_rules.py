@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import gt_doc, one_hot, results_doc
+from semmap.errors import InputError
 from semmap.evaluation.omq import ClassVocabulary, box_overlaps, sanitise_label_probs, score_map
 from semmap.io.benchbot import parse_ground_truth, parse_results
 from semmap.types import ObjectMap
@@ -102,3 +103,11 @@ def test_yaw_is_ignored_as_the_official_code_does():
     a = score_map(gt, ObjectMap(tuple(gt.class_list), [[3, 0, 0.5]], [[1, 1, 1]], probs))
     b = score_map(gt, ObjectMap(tuple(gt.class_list), [[3, 0, 0.5]], [[1, 1, 1]], probs, yaws=[0.7]))
     assert a.official() == b.official() == {k: 1.0 for k in a.official()}
+
+
+def test_ground_truth_object_of_unknown_class_is_an_error_naming_the_object(tmp_path):
+    doc = gt_doc([CHAIR, {"class": "spaceship", "centroid": [0, 0, 0], "extent": [1, 1, 1]}])
+    gt = parse_ground_truth(doc, tmp_path / "gt.json")
+    with pytest.raises(InputError) as err:
+        score_map(gt, parse_results(book_proposals()).object_map)
+    assert err.value.field == "ground_truth.objects[1].class" and "gt.json" in str(err.value)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,10 @@ class ClassVocabulary:
         names = [c for c in names if c not in bg] + (bg or [BACKGROUND])
         return cls(tuple(names), synonyms)
 
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {c: i for i, c in enumerate(self.classes)}
+
     @property
     def background(self) -> int:
         """Index of the background class (always the last)."""
@@ -72,7 +77,7 @@ class ClassVocabulary:
 
     def lookup(self, name: str) -> int | None:
         """Index of ``name`` (lower-cased, through synonym chains), or None if it names no class."""
-        index = {c: i for i, c in enumerate(self.classes)}
+        index = self._index
         n, seen = name.lower(), set()
         while n not in index and n in self.synonyms and n not in seen:
             seen.add(n)
@@ -113,24 +118,23 @@ def _as_float32_quality(q: np.ndarray) -> np.ndarray:
     return np.float32(1.0) - (1.0 - q).astype(np.float32)
 
 
-def gt_class_ids(gt: GroundTruthMap, vocab: ClassVocabulary, path: str | Path | None = None) -> np.ndarray:
+def gt_class_ids(gt: GroundTruthMap, vocab: ClassVocabulary) -> np.ndarray:
     """Evaluation class index of every GT object; an unknown class is an InputError naming the object."""
     ids = []
     for i, cls in enumerate(gt.classes):
         j = vocab.lookup(cls)
         if j is None:
             raise InputError(f"class {cls!r} is not in the class list or synonyms",
-                             field=f"ground_truth.objects[{i}].class", path=path)
+                             field=f"ground_truth.objects[{i}].class", path=gt.path)
         ids.append(j)
     return np.array(ids, dtype=int)
 
 
-def score_map(gt: GroundTruthMap, proposals: ObjectMap, vocab: ClassVocabulary | None = None,
-              gt_path: str | Path | None = None) -> Scores:
+def score_map(gt: GroundTruthMap, proposals: ObjectMap, vocab: ClassVocabulary | None = None) -> Scores:
     """OMQ of one proposal map against one ground truth, with per-object and per-class tables."""
     vocab = vocab or ClassVocabulary.from_ground_truths([gt])
     k, n_g, n_p = len(vocab.classes), len(gt), len(proposals)
-    gt_cls = gt_class_ids(gt, vocab, gt_path)
+    gt_cls = gt_class_ids(gt, vocab)
     probs = sanitise_label_probs(proposals, vocab)
     confidence = probs[:, : k - 1].max(axis=1) if n_p else np.zeros(0)
     pred_cls = probs[:, : k - 1].argmax(axis=1) if n_p else np.zeros(0, dtype=int)

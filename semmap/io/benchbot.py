@@ -186,7 +186,8 @@ def parse_ground_truth(data: Any, path: str | Path | None = None) -> GroundTruth
                                    for i, p in enumerate(traj)]).reshape(-1, 4, 4)
         return GroundTruthMap(env, tuple(class_list), dict(synonyms), tuple(classes),
                               np.array(centroids).reshape(-1, 3), np.array(extents).reshape(-1, 3),
-                              np.array(isgroup, dtype=bool), tuple(ids), start_pose, trajectory)
+                              np.array(isgroup, dtype=bool), tuple(ids), start_pose, trajectory,
+                              None if path is None else Path(path))
     except InputError as err:
         raise err.with_context(path=path) from None
 
