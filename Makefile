@@ -33,6 +33,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python experiments/bench_omq.py
+	$(BIN)/python experiments/bench_render.py
 
 # Re-resolve the pins in pyproject.toml into requirements.lock (needs the package registry).
 lock:

@@ -43,6 +43,27 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scene_render(args: argparse.Namespace) -> int:
+    from semmap.config import compose_config
+    from semmap.sources.synthetic.generate import RenderJob, render_job
+
+    job = compose_config("render", args.overrides, RenderJob)
+    out = render_job(job, progress=not args.no_progress)
+    sys.stdout.write(f"{out}\n")
+    return 0
+
+
+def _scene_random(args: argparse.Namespace) -> int:
+    from semmap.config import compose_config
+    from semmap.sources.synthetic.generate import RenderJob, render_random_scenes
+
+    job = compose_config("render", ["scene=random", *args.overrides], RenderJob)
+    seeds = list(range(args.first_seed, args.first_seed + args.count))
+    for folder in render_random_scenes(job, args.out, seeds, progress=not args.no_progress):
+        sys.stdout.write(f"{folder}\n")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``semmap`` (exposed for the docs and the tests)."""
     parser = argparse.ArgumentParser(prog="semmap", description="Object-level 3D semantic mapping workbench.")
@@ -60,6 +81,26 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--per-object", action="store_true", help="print the per-object table")
     ev.add_argument("--per-class", action="store_true", help="print the per-class table")
     ev.set_defaults(func=_eval)
+
+    scene = sub.add_parser("scene", help="synthetic scenes").add_subparsers(dest="scene_command", required=True)
+    render = scene.add_parser(
+        "render", help="render a synthetic scene into a sequence folder",
+        description="Render a synthetic twin (or random room) along a robot path into a sequence folder. "
+                    "Arguments are Hydra overrides of conf/render.yaml, e.g. scene=miniroom_1 path=active out=DIR "
+                    "sensor=exact path.max_frames=50 seed=3.")
+    render.add_argument("overrides", nargs="*", help="Hydra overrides (key=value)")
+    render.add_argument("--no-progress", action="store_true", help="no progress bar")
+    render.set_defaults(func=_scene_render)
+    rand = scene.add_parser(
+        "random", help="render random training rooms (sequence folder + cloud.ply each)",
+        description="Render random rooms over all 30 classes, one sequence folder per layout seed, each with a "
+                    "fused cloud.ply beside its ground_truth.json boxes. Overrides as for 'scene render'.")
+    rand.add_argument("out", type=Path, help="folder that receives random_NNNNN/ sequence folders")
+    rand.add_argument("--count", type=int, default=10, help="number of rooms")
+    rand.add_argument("--first-seed", type=int, default=0, help="layout seed of the first room")
+    rand.add_argument("overrides", nargs="*", help="Hydra overrides (key=value), e.g. path=smooth")
+    rand.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rand.set_defaults(func=_scene_random)
     return parser
 
 

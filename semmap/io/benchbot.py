@@ -302,6 +302,10 @@ def write_results(path: str | Path, object_map: ObjectMap, environment: Environm
 def ground_truth_to_dict(gt: GroundTruthMap) -> dict[str, Any]:
     """A ground-truth document for ``gt``; the environment's original keys are kept."""
     env = dict(gt.environment.details) or {"name": gt.environment.name, "variant": gt.environment.variant}
+    if gt.start_pose is not None:
+        env["start_pose"] = pose_to_benchbot(gt.start_pose)
+    if gt.trajectory_poses is not None:
+        env["trajectory_poses"] = [pose_to_benchbot(p) for p in gt.trajectory_poses]
     return {
         "environment": env,
         "format": {"name": GROUND_TRUTH_FORMAT},
@@ -336,3 +340,10 @@ def pose_from_benchbot(pose: list[float] | np.ndarray) -> np.ndarray:
     out[:3, :3] = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()  # scipy normalises, xyzw order
     out[:3, 3] = (x, y, z)
     return out
+
+
+def pose_to_benchbot(pose: np.ndarray) -> list[float]:
+    """A 4x4 pose as BenchBot's ``[qw, qx, qy, qz, x, y, z]`` (qw >= 0)."""
+    qx, qy, qz, qw = Rotation.from_matrix(np.asarray(pose)[:3, :3]).as_quat()
+    sign = -1.0 if qw < 0 else 1.0
+    return [sign * qw, sign * qx, sign * qy, sign * qz, *map(float, np.asarray(pose)[:3, 3])]

@@ -1,0 +1,10 @@
+# `semmap scene render`: render a synthetic scene along a robot path into a sequence folder.
+#   semmap scene render scene=miniroom_1 path=active out=DIR
+defaults:
+  - scene: miniroom_1
+  - path: active
+  - sensor: kinect
+  - _self_
+
+seed: 0
+out: outputs/scenes/${scene.name}_${path.kind}

@@ -1,0 +1,55 @@
+"""Benchmark: synthetic RGB-D rendering speed at 640x480 (frames per second), twin miniroom:1 and house:1.
+
+``make bench`` runs it. For each scene it renders the same frames of the active path with the sensor noise on
+and off, side by side in one run, and prints frames per second (median over frames) and triangle counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from semmap.sources.synthetic.generate import RenderJob, SceneSpec, build_job_scene
+from semmap.sources.synthetic.paths import PathConfig
+from semmap.sources.synthetic.render import NoiseConfig, Renderer
+from semmap.tables import markdown
+
+log = logging.getLogger("bench_render")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=20)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    rows = []
+    for env in ("miniroom:1", "house:1"):
+        name = env.replace(":", "_")
+        job = RenderJob(scene=SceneSpec(name=name, environment=env), path=PathConfig(max_frames=args.frames + 1))
+        start = time.perf_counter()
+        scene, path = build_job_scene(job)
+        renderer = Renderer(scene)
+        build_s = time.perf_counter() - start
+        for noise in (True, False):
+            sensor = replace(job.sensor, noise=NoiseConfig(enabled=noise))
+            renderer.frame(0, path.camera_poses[0], sensor, 0)           # warm-up
+            times = []
+            for i in range(1, args.frames + 1):
+                t0 = time.perf_counter()
+                renderer.frame(i, path.camera_poses[i], sensor, 0)
+                times.append(time.perf_counter() - t0)
+            rows.append({"scene": env, "noise": noise, "triangles": renderer.n_triangles,
+                         "scene_build_s": build_s, "frames": args.frames,
+                         "fps_median": 1.0 / float(np.median(times)), "ms_per_frame": 1e3 * float(np.median(times))})
+    sys.stdout.write("Synthetic rendering at 640x480\n" + markdown(pd.DataFrame(rows), digits=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

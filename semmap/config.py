@@ -1,0 +1,78 @@
+"""Hydra configs composed from the project's ``conf/`` folder into typed dataclasses.
+
+Commands take Hydra overrides (``scene=house_2 path.max_frames=50``); the composed config is merged into
+the command's dataclass schema, so a wrong type or an unknown key fails before any work starts. Override
+mistakes (an unknown option of a group, an unknown key) become an ``InputError`` naming the override and,
+for an unknown option, the options there are.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException, MissingConfigException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from semmap.errors import InputError
+
+T = TypeVar("T")
+
+
+def config_dir() -> Path:
+    """The project's ``conf/`` folder (beside the package in a source checkout or editable install)."""
+    path = Path(__file__).resolve().parents[1] / "conf"
+    if not path.is_dir():
+        raise InputError("semmap's conf/ folder was not found beside the package; install semmap from a source "
+                         "checkout (pip install -e .)", path=path)
+    return path
+
+
+def group_options(group: str) -> list[str]:
+    """The options of a config group (the yaml files in ``conf/<group>/``)."""
+    return sorted(p.stem for p in (config_dir() / group).glob("*.yaml"))
+
+
+def compose_config(config_name: str, overrides: list[str], schema: type[T]) -> T:
+    """Compose ``conf/<config_name>.yaml`` with ``overrides`` and return it as an instance of ``schema``."""
+    try:
+        with initialize_config_dir(str(config_dir()), version_base="1.3"):
+            cfg = compose(config_name=config_name, overrides=list(overrides))
+    except MissingConfigException as err:
+        raise _unknown_option(overrides, err) from None
+    except HydraException as err:
+        raise InputError(str(err).splitlines()[0], field="overrides") from None
+    return to_schema(cfg, schema, what=config_name)
+
+
+def to_schema(cfg: Any, schema: type[T], what: str = "config") -> T:
+    """Merge a composed config into ``schema`` (checking keys and types) and build the dataclass."""
+    try:
+        base = OmegaConf.structured(schema)
+        _writable(base)  # frozen dataclasses give read-only nodes; to_object makes them frozen again
+        merged = OmegaConf.merge(base, cfg)
+        return OmegaConf.to_object(merged)
+    except OmegaConfBaseException as err:
+        key = getattr(err, "full_key", None) or ""
+        raise InputError(str(err).splitlines()[0], field=key or what) from None
+    except ValueError as err:
+        raise InputError(str(err), field=what) from None
+
+
+def _writable(node: Any) -> None:
+    OmegaConf.set_readonly(node, False)
+    for key in node:
+        child = node._get_node(key)
+        if OmegaConf.is_config(child):
+            _writable(child)
+
+
+def _unknown_option(overrides: list[str], err: Exception) -> InputError:
+    for override in overrides:
+        group, _, option = override.lstrip("+~").partition("=")
+        if "." not in group and (config_dir() / group).is_dir() and option not in group_options(group):
+            return InputError(f"unknown option {option!r}; options: {', '.join(group_options(group))}",
+                              field=f"override {override}")
+    return InputError(str(err).splitlines()[0], field="overrides")

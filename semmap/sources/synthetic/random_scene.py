@@ -1,0 +1,110 @@
+"""Random rooms and furniture layouts over all 30 classes, by seed: training data that never reuses a twin.
+
+A random layout is written as a BenchBot ground-truth map (environment ``random:<seed>``), so everything
+downstream (scene dressing, rendering, OMQ) treats it exactly like a twin. Furniture stands on the floor
+against the walls or in the room; small objects stand on furniture tops or on the floor; objects placed
+above the floor with nothing below get supports from the scene dresser, as in the twins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from semmap.io.benchbot import DEFAULT_CLASS_LIST
+from semmap.sources.synthetic.shapes import typical_extent
+from semmap.types import Environment, GroundTruthMap
+
+FURNITURE = ("chair", "table", "couch", "bed", "toilet", "refrigerator", "oven", "sink", "tv", "potted plant",
+             "person")
+SMALL = tuple(c for c in DEFAULT_CLASS_LIST[:-1] if c not in FURNITURE)
+#: Classes that sensibly stand on a table or counter top.
+TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "banana", "apple", "orange", "cake",
+            "mouse", "keyboard", "laptop", "cell phone", "book", "clock", "microwave", "toaster", "tv",
+            "potted plant")
+
+
+@dataclass(frozen=True)
+class RandomRoomConfig:
+    """Ranges the random layouts are drawn from."""
+
+    #: Room side lengths, metres.
+    min_side: float = 3.5
+    max_side: float = 8.0
+    #: Furniture count per room.
+    min_furniture: int = 4
+    max_furniture: int = 10
+    #: Small objects per room (on furniture, at counter height, or on the floor).
+    min_small: int = 6
+    max_small: int = 16
+    #: Share of small objects placed at counter/shelf height with nothing below (the dresser adds supports).
+    floating_share: float = 0.3
+
+
+def _free(box_lo, box_hi, placed, pad) -> bool:
+    return all(np.any(box_hi + pad <= lo) or np.any(box_lo - pad >= hi) for lo, hi in placed)
+
+
+def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> GroundTruthMap:
+    """A random room layout as a ground-truth object map (start pose in free space near the centre)."""
+    config = config or RandomRoomConfig()
+    rng = np.random.default_rng([seed, 1000])
+    size = rng.uniform(config.min_side, config.max_side, 2)
+    lo, hi = -size / 2, size / 2
+    classes, centroids, extents = [], [], []
+    placed: list[tuple[np.ndarray, np.ndarray]] = []
+    start = np.array([rng.uniform(-0.3, 0.3) * size[0], rng.uniform(-0.3, 0.3) * size[1]])
+    keep = (np.r_[start - 0.6, -1.0], np.r_[start + 0.6, 3.0])           # the robot's start stays free
+
+    def place(cls, ext, z0, xy_lo, xy_hi, tries=40):
+        for _ in range(tries):
+            if np.any(xy_hi - xy_lo < ext[:2]):
+                return False
+            xy = rng.uniform(xy_lo + ext[:2] / 2, xy_hi - ext[:2] / 2)
+            b_lo, b_hi = np.r_[xy - ext[:2] / 2, z0], np.r_[xy + ext[:2] / 2, z0 + ext[2]]
+            if _free(b_lo, b_hi, placed + [keep], 0.05):
+                placed.append((b_lo, b_hi))
+                classes.append(cls)
+                centroids.append((b_lo + b_hi) / 2)
+                extents.append(ext)
+                return True
+        return False
+
+    for _ in range(int(rng.integers(config.min_furniture, config.max_furniture + 1))):
+        cls = str(rng.choice(FURNITURE))
+        ext = typical_extent(cls, rng)
+        if rng.random() < 0.5:  # swap footprint axes
+            ext = ext[[1, 0, 2]]
+        place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
+    tops = [(c, e) for c, e, k in zip(centroids, extents, classes) if k in ("table", "sink") and e[2] < 1.2]
+    for _ in range(int(rng.integers(config.min_small, config.max_small + 1))):
+        cls = str(rng.choice(SMALL))
+        ext = typical_extent(cls, rng)
+        r = rng.random()
+        if tops and cls in TABLETOP and r < 0.5:
+            c, e = tops[int(rng.integers(len(tops)))]
+            place(cls, ext, c[2] + e[2] / 2, c[:2] - e[:2] / 2, c[:2] + e[:2] / 2)
+        elif r < 0.5 + config.floating_share:
+            z0 = float(rng.choice([0.45, 0.75, 0.9, 1.2, 1.5]))
+            wall = int(rng.integers(4))
+            band_lo, band_hi = lo.copy(), hi.copy()
+            axis, at_hi = wall % 2, wall >= 2
+            if at_hi:
+                band_lo[axis] = hi[axis] - 0.6
+            else:
+                band_hi[axis] = lo[axis] + 0.6
+            place(cls, ext, z0, band_lo, band_hi)
+        else:
+            place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
+    yaw = rng.uniform(-np.pi, np.pi)
+    start_pose = np.eye(4)
+    start_pose[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    start_pose[:2, 3] = start
+    env = Environment("random", seed, {"name": "random", "variant": seed, "description": "semmap random room",
+                                       "object_labels": list(DEFAULT_CLASS_LIST[:-1])})
+    n = len(classes)
+    return GroundTruthMap(env, DEFAULT_CLASS_LIST, {}, tuple(classes), np.array(centroids).reshape(n, 3),
+                          np.array(extents).reshape(n, 3), np.zeros(n, bool),
+                          tuple(f"random_{seed}_{i}_{c.replace(' ', '_')}" for i, c in enumerate(classes)),
+                          start_pose, None)
