@@ -34,6 +34,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python experiments/bench_omq.py
 	$(BIN)/python experiments/bench_render.py
+	$(BIN)/python experiments/bench_mapping.py
+	$(BIN)/python experiments/bench_registration.py
 
 # Re-resolve the pins in pyproject.toml into requirements.lock (needs the package registry).
 lock:

@@ -15,7 +15,8 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from semmap.sources.synthetic.generate import RenderJob, SceneSpec, build_job_scene
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import NoiseConfig, Renderer
 from semmap.tables import markdown

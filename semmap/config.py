@@ -63,7 +63,7 @@ def to_schema(cfg: Any, schema: type[T], what: str = "config") -> T:
 
 def _writable(node: Any) -> None:
     OmegaConf.set_readonly(node, False)
-    for key in node:
+    for key in (range(len(node)) if OmegaConf.is_list(node) else list(node.keys())):
         child = node._get_node(key)
         if OmegaConf.is_config(child):
             _writable(child)

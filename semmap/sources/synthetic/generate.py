@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -20,31 +21,13 @@ from semmap.geometry import back_project, voxel_downsample
 from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.synthetic.paths import PathConfig, RobotPath, plan_path
-from semmap.sources.synthetic.random_scene import RandomRoomConfig, random_ground_truth
+from semmap.sources.spec import SCENE_KINDS, SceneSpec
+from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.sources.synthetic.render import Renderer, SensorConfig
-from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene, SceneConfig, build_scene
-from semmap.types import GroundTruthMap
+from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene, build_scene
+from semmap.types import Frame, GroundTruthMap
 
 log = logging.getLogger(__name__)
-
-SCENE_KINDS = ("twin", "random")
-
-
-@dataclass(frozen=True)
-class SceneSpec:
-    """Which scene: a twin of a bundled BenchBot environment, or a random room."""
-
-    #: Short name used in folder names (``miniroom_1``, ``random_7``).
-    name: str = "miniroom_1"
-    #: ``twin`` (lay out a bundled ground truth) or ``random`` (a random room by ``seed``).
-    kind: str = "twin"
-    #: For twins: the BenchBot environment ``name:variant``.
-    environment: str = "miniroom:1"
-    #: For random rooms: the layout seed.
-    layout_seed: int = 0
-    dressing: SceneConfig = field(default_factory=SceneConfig)
-    random_room: RandomRoomConfig = field(default_factory=RandomRoomConfig)
-
 
 @dataclass(frozen=True)
 class RenderJob:
@@ -68,7 +51,7 @@ def scene_ground_truth(spec: SceneSpec) -> GroundTruthMap:
         return gts[spec.environment]
     if spec.kind == "random":
         return random_ground_truth(spec.layout_seed, spec.random_room)
-    raise ValueError(f"scene kind must be one of {SCENE_KINDS}, got {spec.kind!r}")
+    raise ValueError(f"scene kind {spec.kind!r} is not synthetic (synthetic kinds: twin, random; all: {SCENE_KINDS})")
 
 
 def build_job_scene(job: RenderJob) -> tuple[Scene, RobotPath]:
@@ -90,18 +73,28 @@ def instance_table(scene: Scene) -> list[dict]:
             for o in scene.objects]
 
 
+def job_frames(job: RenderJob) -> tuple[Scene, RobotPath, Callable[[int], Frame]]:
+    """The job's scene, its path, and a function rendering frame ``i`` of it (with odometry and masks)."""
+    scene, path = build_job_scene(job)
+    renderer = Renderer(scene)
+    seed = job.seed + 7919 * job.scene.layout_seed
+
+    def render(i: int) -> Frame:
+        return renderer.frame(i, path.camera_poses[i], job.sensor, seed, pose_odom=path.odometry_poses[i])
+
+    return scene, path, render
+
+
 def render_job(job: RenderJob, progress: bool = True) -> Path:
     """Render ``job`` into its sequence folder and return the folder."""
     start = time.perf_counter()
-    scene, path = build_job_scene(job)
-    renderer = Renderer(scene)
+    scene, path, render = job_frames(job)
     metadata = {"scene": job.scene.name, "scene_kind": job.scene.kind, "environment": scene.ground_truth.environment.key,
                 "path": path.kind, "seed": job.seed, "noise": job.sensor.noise.enabled,
-                "n_clutter": sum(o.kind == KIND_CLUTTER for o in scene.objects), "n_triangles": renderer.n_triangles}
+                "n_clutter": sum(o.kind == KIND_CLUTTER for o in scene.objects)}
     writer = SequenceWriter(job.out, job.sensor.intrinsics, metadata, scene.ground_truth, instance_table(scene))
-    seed = job.seed + 7919 * job.scene.layout_seed
     for i in tqdm(range(len(path.camera_poses)), desc=f"render {job.scene.name}", unit="frame", disable=not progress):
-        writer.add(renderer.frame(i, path.camera_poses[i], job.sensor, seed, pose_odom=path.odometry_poses[i]))
+        writer.add(render(i))
     out = writer.close()
     log.info("rendered %d frames of %s (%s path) into %s in %.1f s", len(path.camera_poses), job.scene.name,
              path.kind, out, time.perf_counter() - start)

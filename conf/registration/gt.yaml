@@ -1,0 +1,2 @@
+# Ground-truth poses: the ceiling for mapping and detection.
+method: gt

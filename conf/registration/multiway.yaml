@@ -1,0 +1,2 @@
+# ICP odometry, then a pose graph with loop closures between keyframes, optimised globally.
+method: multiway

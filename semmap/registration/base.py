@@ -1,0 +1,181 @@
+"""The registration interface, its configuration, the motion prior and the acceptance guard."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semmap.types import Frame
+
+log = logging.getLogger(__name__)
+
+METHODS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway")
+
+
+@dataclass(frozen=True)
+class RegistrationConfig:
+    """Which registration variant runs and how it is guarded."""
+
+    #: One of ``METHODS``.
+    method: str = "fgr_icp"
+    #: Voxel size of the clouds that are registered, metres.
+    voxel_size: float = 0.03
+    #: ``fgr_seed`` voxel size: the report's 8e-5 in millimetre-scaled units is 8 cm.
+    fgr_seed_voxel_size: float = 0.08
+    #: Pixels farther than this are not used for registration, metres.
+    max_depth: float = 3.0
+    #: Use every stride-th pixel row and column for registration clouds.
+    stride: int = 2
+    #: ``point_to_plane`` or ``colored`` ICP.
+    icp_method: str = "colored"
+    #: ICP correspondence distance, in voxel sizes.
+    icp_distance_voxels: float = 1.5
+    icp_iterations: int = 30
+    #: Coarse-to-fine ICP scales, in voxel sizes (the last should be 1).
+    icp_scales: list[float] = field(default_factory=lambda: [4.0, 2.0, 1.0])
+    #: FGR correspondence distance, in voxel sizes.
+    fgr_distance_voxels: float = 1.5
+    #: Motion prior: ``odometry`` (falls back to constant velocity without odometry), ``constant_velocity``
+    #: or ``none`` (the previous pose).
+    prior: str = "odometry"
+    #: Frames in the local map that ``fgr``, ``fgr_icp`` and ``icp`` register against.
+    local_map_frames: int = 8
+    #: Guard: a result is accepted only with at least this fitness (inlier fraction) ...
+    min_fitness: float = 0.3
+    #: ... at most this inlier RMSE (metres) ...
+    max_rmse: float = 0.05
+    #: ... and no further than this from the prior (metres, degrees).
+    max_jump_m: float = 0.25
+    max_jump_deg: float = 15.0
+    #: ``multiway``: a keyframe every this many frames; loop-closure candidates are keyframes at least
+    #: ``loop_min_gap`` frames apart whose camera centres are within ``loop_radius_m``.
+    keyframe_every: int = 5
+    loop_min_gap: int = 30
+    loop_radius_m: float = 1.0
+    #: ``multiway``: pose-graph edges below this fitness are not added.
+    loop_min_fitness: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"registration.method must be one of {METHODS}, got {self.method!r}")
+        if self.icp_method not in ("point_to_plane", "colored"):
+            raise ValueError(f"registration.icp_method must be point_to_plane or colored, got {self.icp_method!r}")
+        if self.prior not in ("odometry", "constant_velocity", "none"):
+            raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What registering one frame gave: the pose used, the raw result's quality, and whether it was kept."""
+
+    index: int
+    pose: np.ndarray
+    fitness: float
+    inlier_rmse: float
+    accepted: bool
+    fallback: str | None
+    seconds: float
+
+
+def pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Translation (metres) and rotation (degrees) between two poses."""
+    delta = np.linalg.inv(a) @ b
+    angle = np.degrees(np.arccos(np.clip((np.trace(delta[:3, :3]) - 1) / 2, -1.0, 1.0)))
+    return float(np.linalg.norm(delta[:3, 3])), float(angle)
+
+
+class Registrar:
+    """Base of every variant: keeps the trajectory, predicts with the motion prior and guards each result.
+
+    Subclasses implement ``_register(frame, prior)`` returning ``(pose, fitness, inlier_rmse)`` or None when
+    the method found nothing; ``gt`` and ``dead_reckoning`` override ``step`` directly.
+    """
+
+    #: Batch methods revise their poses in ``finish()``; the map must be fused after it.
+    batch = False
+    #: Whether results go through the guard (the faithful ``fgr_seed`` has none).
+    guarded = True
+
+    def __init__(self, config: RegistrationConfig):
+        self.config = config
+        self.poses: list[np.ndarray] = []
+        self.reports: list[StepReport] = []
+        self._odom: list[np.ndarray | None] = []
+
+    # -- public ---------------------------------------------------------------------------------------------
+
+    def step(self, frame: Frame) -> StepReport:
+        """Register the next frame (the first one is placed at its known initial pose)."""
+        start = time.perf_counter()
+        if not self.poses:
+            return self._record(frame, self._initial_pose(frame), 1.0, 0.0, True, None, start)
+        prior, prior_name = self._prior(frame)
+        result = self._register(frame, prior)
+        if result is None:
+            return self._record(frame, prior, 0.0, np.inf, False, prior_name, start)
+        pose, fitness, rmse = result
+        jump_m, jump_deg = pose_difference(prior, pose)
+        ok = (fitness >= self.config.min_fitness and rmse <= self.config.max_rmse
+              and jump_m <= self.config.max_jump_m and jump_deg <= self.config.max_jump_deg)
+        if ok or not self.guarded:
+            return self._record(frame, pose, fitness, rmse, ok, None, start)
+        log.debug("frame %d rejected (fitness %.2f, rmse %.3f, jump %.2f m %.1f deg): %s prior", frame.index,
+                  fitness, rmse, jump_m, jump_deg, prior_name)
+        return self._record(frame, prior, fitness, rmse, False, prior_name, start)
+
+    def finish(self) -> np.ndarray:
+        """All poses (N, 4, 4), final (batch methods re-optimise here)."""
+        return np.array(self.poses).reshape(-1, 4, 4)
+
+    @property
+    def failures(self) -> int:
+        """Steps whose result failed the guard (or found nothing)."""
+        return sum(not r.accepted for r in self.reports)
+
+    # -- for subclasses -------------------------------------------------------------------------------------
+
+    def _register(self, frame: Frame, prior: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+        raise NotImplementedError
+
+    def _accepted(self, frame: Frame, pose: np.ndarray) -> None:
+        """Hook: a pose for ``frame`` was decided (update local maps)."""
+
+    def _initial_pose(self, frame: Frame) -> np.ndarray:
+        if frame.pose_gt is not None:
+            return np.asarray(frame.pose_gt, float)
+        if frame.pose_odom is not None:
+            return np.asarray(frame.pose_odom, float)
+        log.warning("frame %d has no initial pose: the map starts at the identity, not in the world frame",
+                    frame.index)
+        return np.eye(4)
+
+    def _prior(self, frame: Frame) -> tuple[np.ndarray, str]:
+        last = self.poses[-1]
+        if self.config.prior == "odometry" and frame.pose_odom is not None and self._odom[-1] is not None:
+            return last @ np.linalg.inv(self._odom[-1]) @ frame.pose_odom, "odometry"
+        if self.config.prior != "none" and len(self.poses) >= 2:
+            return last @ np.linalg.inv(self.poses[-2]) @ last, "constant_velocity"
+        return last.copy(), "previous"
+
+    def _record(self, frame, pose, fitness, rmse, accepted, fallback, start) -> StepReport:
+        pose = np.asarray(pose, float)
+        self.poses.append(pose)
+        self._odom.append(None if frame.pose_odom is None else np.asarray(frame.pose_odom, float))
+        self._accepted(frame, pose)
+        report = StepReport(frame.index, pose, float(fitness), float(rmse), bool(accepted), fallback,
+                            time.perf_counter() - start)
+        self.reports.append(report)
+        return report
+
+
+def make_registrar(config: RegistrationConfig) -> Registrar:
+    """The registrar for ``config.method``."""
+    from semmap.registration import multiway, variants
+
+    classes = {"gt": variants.GroundTruth, "dead_reckoning": variants.DeadReckoning,
+               "fgr_seed": variants.FgrSeed, "fgr": variants.Fgr, "fgr_icp": variants.FgrIcp,
+               "icp": variants.Icp, "rgbd_odometry": variants.RgbdOdometry, "multiway": multiway.Multiway}
+    return classes[config.method](config)

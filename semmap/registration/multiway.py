@@ -1,0 +1,84 @@
+"""Multiway registration: ICP odometry while streaming, then a pose graph with loop closures, optimised globally.
+
+This is Open3D's multiway registration (its reconstruction system's "refine" stage) on semmap's frames:
+every frame is a node; consecutive frames are joined by odometry edges; keyframes that come back to a place
+seen at least ``loop_min_gap`` frames earlier get an uncertain loop-closure edge from ICP; Levenberg-Marquardt
+optimisation with the first node fixed keeps the map anchored in the world frame.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import open3d as o3d
+
+from semmap.registration.base import pose_difference
+from semmap.registration.variants import MIN_POINTS, Icp, frame_cloud, icp
+
+log = logging.getLogger(__name__)
+reg = o3d.pipelines.registration
+
+
+class Multiway(Icp):
+    """``icp`` while streaming; ``finish()`` adds loop closures and optimises the whole pose graph."""
+
+    batch = True
+
+    def __init__(self, config):
+        super().__init__(config)
+        self._clouds: list[o3d.geometry.PointCloud] = []
+        self.loop_closures = 0
+
+    def _accepted(self, frame, pose):
+        if self._source is None:
+            self._source = frame_cloud(frame, self.config)
+        self._clouds.append(self._source)
+        super()._accepted(frame, pose)
+
+    def _information(self, a: int, b: int, distance: float, transformation) -> np.ndarray:
+        """The edge's information matrix from its clouds; a weak identity when a frame saw (almost) nothing."""
+        if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
+            return np.eye(6)
+        return reg.get_information_matrix_from_point_clouds(self._clouds[a], self._clouds[b], distance, transformation)
+
+    def finish(self) -> np.ndarray:
+        poses = super().finish()
+        if len(poses) < 2:
+            return poses
+        cfg = self.config
+        distance = cfg.icp_distance_voxels * cfg.voxel_size
+        graph = reg.PoseGraph()
+        for pose in poses:
+            graph.nodes.append(reg.PoseGraphNode(pose))
+        for i in range(len(poses) - 1):
+            delta = np.linalg.inv(poses[i + 1]) @ poses[i]
+            info = self._information(i, i + 1, distance, delta)
+            graph.edges.append(reg.PoseGraphEdge(i, i + 1, delta, info, uncertain=False))
+        keys = list(range(0, len(poses), cfg.keyframe_every))
+        centres = poses[keys, :3, 3]
+        for a_pos, a in enumerate(keys):
+            for b_pos in range(a_pos + 1, len(keys)):
+                b = keys[b_pos]
+                if b - a < cfg.loop_min_gap or np.linalg.norm(centres[a_pos] - centres[b_pos]) > cfg.loop_radius_m:
+                    continue
+                if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
+                    continue
+                init = np.linalg.inv(poses[b]) @ poses[a]
+                result = icp(self._clouds[a], self._clouds[b], init, cfg)
+                if result is None:
+                    continue
+                jump_m, jump_deg = pose_difference(init, np.asarray(result.transformation))
+                if result.fitness < cfg.loop_min_fitness or jump_m > cfg.max_jump_m or jump_deg > cfg.max_jump_deg:
+                    continue
+                info = self._information(a, b, distance, result.transformation)
+                graph.edges.append(reg.PoseGraphEdge(a, b, result.transformation, info, uncertain=True))
+                self.loop_closures += 1
+        option = reg.GlobalOptimizationOption(max_correspondence_distance=distance, edge_prune_threshold=0.25,
+                                              preference_loop_closure=1.0, reference_node=0)
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            reg.global_optimization(graph, reg.GlobalOptimizationLevenbergMarquardt(),
+                                    reg.GlobalOptimizationConvergenceCriteria(), option)
+        optimised = np.array([np.asarray(n.pose) for n in graph.nodes])
+        log.info("multiway: %d loop closures among %d keyframes", self.loop_closures, len(keys))
+        return optimised

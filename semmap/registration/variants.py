@@ -1,0 +1,246 @@
+"""The incremental registration variants, all on Open3D's registration pipelines."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+
+import numpy as np
+import open3d as o3d
+
+from semmap.geometry import back_project
+from semmap.registration.base import RegistrationConfig, Registrar, pose_difference
+from semmap.types import Frame
+
+log = logging.getLogger(__name__)
+reg = o3d.pipelines.registration
+#: Fewer points than this in a registration cloud make the step fail (fall back to the prior).
+MIN_POINTS = 50
+
+
+def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
+                pose: np.ndarray | None = None) -> o3d.geometry.PointCloud:
+    """The frame's points (camera frame unless ``pose`` is given), voxel-down-sampled, with normals."""
+    voxel = voxel or config.voxel_size
+    points, colors = back_project(frame, np.eye(4) if pose is None else pose, config.max_depth, config.stride)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    pcd.colors = o3d.utility.Vector3dVector(colors)
+    pcd = pcd.voxel_down_sample(voxel)
+    if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
+        return pcd
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    if pose is None:
+        pcd.orient_normals_towards_camera_location(np.zeros(3))
+    return pcd
+
+
+def fpfh(pcd: o3d.geometry.PointCloud, voxel: float) -> reg.Feature:
+    """FPFH features at the radius Open3D's global registration tutorial uses (5 voxels)."""
+    return reg.compute_fpfh_feature(pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100))
+
+
+def fgr(source, target, voxel: float, distance_voxels: float) -> np.ndarray | None:
+    """Fast Global Registration of ``source`` onto ``target`` from FPFH correspondences (no initial guess).
+
+    None when FGR finds no usable correspondences (Open3D raises then).
+    """
+    option = reg.FastGlobalRegistrationOption(maximum_correspondence_distance=distance_voxels * voxel)
+    try:
+        result = reg.registration_fgr_based_on_feature_matching(source, target, fpfh(source, voxel),
+                                                                fpfh(target, voxel), option)
+    except RuntimeError:
+        return None
+    return np.asarray(result.transformation)
+
+
+def icp(source, target, init: np.ndarray, config: RegistrationConfig) -> reg.RegistrationResult | None:
+    """Coarse-to-fine point-to-plane or coloured ICP of ``source`` onto ``target`` from ``init``.
+
+    None when the clouds share no correspondences at some scale (Open3D raises then). The scales (``icp_scales`` x voxel size) follow Open3D's multi-scale ICP: a coarse pass with a wide
+    correspondence distance pulls in priors that are tens of centimetres off, the finest pass is precise.
+    """
+    pose = np.asarray(init, float)
+    result = None
+    for scale in config.icp_scales:
+        voxel = scale * config.voxel_size
+        src, tgt = (source, target) if scale == 1 else (_coarse(source, voxel), _coarse(target, voxel))
+        distance = config.icp_distance_voxels * voxel
+        criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations)
+        kernel = reg.TukeyLoss(k=voxel)   # robust to Kinect noise and to newly seen surfaces
+        try:
+            if config.icp_method == "colored":
+                result = reg.registration_colored_icp(src, tgt, distance, pose,
+                                                      reg.TransformationEstimationForColoredICP(kernel=kernel),
+                                                      criteria)
+            else:
+                result = reg.registration_icp(src, tgt, distance, pose,
+                                              reg.TransformationEstimationPointToPlane(kernel), criteria)
+        except RuntimeError:
+            return None
+        pose = np.asarray(result.transformation)
+    return result
+
+
+def _coarse(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointCloud:
+    down = pcd.voxel_down_sample(voxel)
+    down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    return down
+
+
+def evaluate(source, target, pose: np.ndarray, config: RegistrationConfig) -> tuple[float, float]:
+    """Fitness and inlier RMSE of ``pose`` at the ICP correspondence distance (comparable across methods)."""
+    result = reg.evaluate_registration(source, target, config.icp_distance_voxels * config.voxel_size, pose)
+    return result.fitness, result.inlier_rmse
+
+
+class GroundTruth(Registrar):
+    """The frames' ground-truth poses."""
+
+    def step(self, frame: Frame):
+        if frame.pose_gt is None:
+            raise ValueError(f"registration=gt needs ground-truth poses; frame {frame.index} has none")
+        return self._record(frame, frame.pose_gt, 1.0, 0.0, True, None, time.perf_counter())
+
+
+class DeadReckoning(Registrar):
+    """The odometry, anchored at the known initial pose."""
+
+    def step(self, frame: Frame):
+        if frame.pose_odom is None:
+            raise ValueError(f"registration=dead_reckoning needs odometry; frame {frame.index} has none")
+        if not self.poses:
+            self._anchor = self._initial_pose(frame) @ np.linalg.inv(frame.pose_odom)
+        return self._record(frame, self._anchor @ frame.pose_odom, 1.0, 0.0, True, None, time.perf_counter())
+
+
+class LocalMapRegistrar(Registrar):
+    """Registers each frame against a local map: the last ``local_map_frames`` frames' clouds, in the world."""
+
+    def __init__(self, config: RegistrationConfig):
+        super().__init__(config)
+        self._recent: deque[o3d.geometry.PointCloud] = deque(maxlen=config.local_map_frames)
+        self._source: o3d.geometry.PointCloud | None = None
+
+    def _local_map(self) -> o3d.geometry.PointCloud:
+        merged = o3d.geometry.PointCloud()
+        for pcd in self._recent:
+            merged += pcd
+        merged = merged.voxel_down_sample(self.config.voxel_size)
+        merged.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * self.config.voxel_size, max_nn=30))
+        return merged
+
+    def _register(self, frame, prior):
+        self._source = frame_cloud(frame, self.config)
+        target = self._local_map()
+        if len(self._source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
+            return None
+        return self._solve(self._source, target, prior)
+
+    def _solve(self, source, target, prior):
+        raise NotImplementedError
+
+    def _accepted(self, frame, pose):
+        source = self._source if self._source is not None else frame_cloud(frame, self.config)
+        self._recent.append(o3d.geometry.PointCloud(source).transform(pose))
+        self._source = None
+
+
+class Icp(LocalMapRegistrar):
+    """ICP against the local map from the motion prior."""
+
+    def _solve(self, source, target, prior):
+        result = icp(source, target, prior, self.config)
+        return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
+
+
+class Fgr(LocalMapRegistrar):
+    """FGR against the local map; the prior is only the guard's reference."""
+
+    def _solve(self, source, target, prior):
+        pose = fgr(source, target, self.config.voxel_size, self.config.fgr_distance_voxels)
+        return None if pose is None else (pose, *evaluate(source, target, pose, self.config))
+
+
+class FgrIcp(LocalMapRegistrar):
+    """FGR, then ICP refinement; ICP starts from the prior when FGR lands too far from it."""
+
+    def _solve(self, source, target, prior):
+        coarse = fgr(source, target, self.config.voxel_size, self.config.fgr_distance_voxels)
+        init = prior
+        if coarse is not None:
+            jump_m, jump_deg = pose_difference(prior, coarse)
+            if jump_m <= self.config.max_jump_m and jump_deg <= self.config.max_jump_deg:
+                init = coarse
+        result = icp(source, target, init, self.config)
+        return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
+
+
+class FgrSeed(Registrar):
+    """The report's Algorithm 1: FGR of each new frame onto the accumulated map, full clouds merged, no guard."""
+
+    guarded = False
+
+    def __init__(self, config: RegistrationConfig):
+        super().__init__(config)
+        self._map = o3d.geometry.PointCloud()
+        self._source: o3d.geometry.PointCloud | None = None
+
+    def _register(self, frame, prior):
+        voxel = self.config.fgr_seed_voxel_size
+        full = frame_cloud(frame, self.config, voxel=self.config.voxel_size / 2)
+        self._source = full
+        source = full.voxel_down_sample(voxel)
+        target = self._map.voxel_down_sample(voxel)
+        for pcd in (source, target):
+            pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+        if len(source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
+            return None
+        pose = fgr(source, target, voxel, self.config.fgr_distance_voxels)
+        return None if pose is None else (pose, *evaluate(source, target, pose, self.config))
+
+    def _accepted(self, frame, pose):
+        full = self._source if self._source is not None else frame_cloud(frame, self.config,
+                                                                          voxel=self.config.voxel_size / 2)
+        self._map += o3d.geometry.PointCloud(full).transform(pose)   # the map grows with every frame
+        self._source = None
+
+
+class RgbdOdometry(Registrar):
+    """Open3D's RGB-D odometry (hybrid photometric and geometric term) between consecutive frames.
+
+    Its fitness and RMSE for the guard are measured geometrically against the previous frame's cloud.
+    """
+
+    def __init__(self, config: RegistrationConfig):
+        super().__init__(config)
+        self._previous: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
+        self._current: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
+
+    def _observe(self, frame: Frame) -> tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud]:
+        rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+            o3d.geometry.Image(np.ascontiguousarray(frame.rgb)), o3d.geometry.Image(frame.depth),
+            depth_scale=1.0, depth_trunc=self.config.max_depth, convert_rgb_to_intensity=True)
+        return rgbd, frame_cloud(frame, self.config)
+
+    def _register(self, frame, prior):
+        self._current = self._observe(frame)
+        if len(self._current[1].points) < MIN_POINTS or len(self._previous[1].points) < MIN_POINTS:
+            return None
+        k = frame.intrinsics
+        intrinsic = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+        last = self.poses[-1]
+        option = o3d.pipelines.odometry.OdometryOption(depth_max=self.config.max_depth)
+        # the result maps the new frame's points into the previous frame: T_previous_new
+        ok, delta, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
+            self._current[0], self._previous[0], intrinsic, np.linalg.inv(last) @ prior,
+            o3d.pipelines.odometry.RGBDOdometryJacobianFromHybridTerm(), option)
+        if not ok:
+            return None
+        pose = last @ np.asarray(delta)
+        target = o3d.geometry.PointCloud(self._previous[1]).transform(last)
+        return (pose, *evaluate(self._current[1], target, pose, self.config))
+
+    def _accepted(self, frame, pose):
+        self._previous = self._current if self._current is not None else self._observe(frame)
+        self._current = None

@@ -1,0 +1,36 @@
+"""Which scene a job runs on: a synthetic twin, a random room, a TUM RGB-D sequence or a sequence folder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from semmap.sources.synthetic.random_scene import RandomRoomConfig
+from semmap.sources.synthetic.scene import SceneConfig
+
+SCENE_KINDS = ("twin", "random", "tum", "sequence")
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Which scene a job runs on (the kinds above); each kind reads only its own fields."""
+
+    #: Short name used in folder names (``miniroom_1``, ``random_7``).
+    name: str = "miniroom_1"
+    #: ``twin`` (lay out a bundled ground truth), ``random`` (a random room by ``layout_seed``), ``tum`` (a TUM
+    #: RGB-D sequence at ``root``; empty = the bundled fr3/cabinet keyframes) or ``sequence`` (a semmap sequence
+    #: folder at ``root``).
+    kind: str = "twin"
+    #: For twins: the BenchBot environment ``name:variant``.
+    environment: str = "miniroom:1"
+    #: For random rooms: the layout seed.
+    layout_seed: int = 0
+    #: For ``tum`` and ``sequence``: the folder.
+    root: str = ""
+    dressing: SceneConfig = field(default_factory=SceneConfig)
+    random_room: RandomRoomConfig = field(default_factory=RandomRoomConfig)
+
+    def __post_init__(self) -> None:
+        if self.kind not in SCENE_KINDS:
+            raise ValueError(f"scene.kind must be one of {SCENE_KINDS}, got {self.kind!r}")
+        if self.kind == "sequence" and not self.root:
+            raise ValueError("scene.kind=sequence needs scene.root (the sequence folder)")

@@ -1,0 +1,105 @@
+"""Registration variants: anchored in the world frame, guarded against bad steps, and accurate on a twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from semmap.registration import METHODS, RegistrationConfig, make_registrar
+from semmap.sources import open_source
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.paths import PathConfig
+from semmap.sources.synthetic.render import NoiseConfig, SensorConfig
+from semmap.types import Frame
+
+HALF = dict(width=320, height=240, fx=262.5, fy=262.5, cx=159.5, cy=119.5)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """The first 45 frames of the twin miniroom:1's active path (the 360 degree spin and a few moves), noisy."""
+    source = open_source(SceneSpec(), PathConfig(max_frames=45), SensorConfig(**HALF), seed=0)
+    return [source.frame(i) for i in range(source.n_frames)]
+
+
+def run(method, frames, **kw):
+    registrar = make_registrar(RegistrationConfig(method=method, **kw))
+    for f in frames:
+        registrar.step(f)
+    return registrar, registrar.finish()
+
+
+def ate(poses, frames):
+    return float(np.sqrt(np.mean(np.sum((poses[:, :3, 3] - np.array([f.pose_gt[:3, 3] for f in frames])) ** 2, 1))))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_variant_starts_at_the_known_initial_pose_and_gives_one_pose_per_frame(method, frames):
+    some = frames[:4]
+    registrar, poses = run(method, some)
+    assert poses.shape == (4, 4, 4)
+    np.testing.assert_allclose(poses[0], some[0].pose_gt, atol=1e-12)
+    assert len(registrar.reports) == 4 and all(np.isfinite(r.fitness) for r in registrar.reports)
+
+
+def test_ground_truth_and_dead_reckoning_return_their_poses(frames):
+    _, gt = run("gt", frames)
+    _, dr = run("dead_reckoning", frames)
+    np.testing.assert_array_equal(gt, np.array([f.pose_gt for f in frames]))
+    np.testing.assert_allclose(dr, np.array([f.pose_odom for f in frames]), atol=1e-9)
+
+
+def test_icp_tracks_the_noisy_twin_to_centimetres(frames):
+    registrar, est = run("icp", frames[::2])
+    assert ate(est, frames[::2]) < 0.02
+    assert registrar.failures <= 2
+
+
+def test_a_frame_without_depth_falls_back_to_the_odometry_prior_and_is_counted(frames):
+    blind = list(frames[:10])
+    f = blind[5]
+    blind[5] = Frame(f.index, f.timestamp, f.rgb, np.zeros_like(f.depth), f.intrinsics, f.pose_gt, f.pose_odom)
+    registrar, poses = run("icp", blind)
+    report = registrar.reports[5]
+    assert not report.accepted and report.fallback == "odometry" and registrar.failures >= 1
+    expected = poses[4] @ np.linalg.inv(blind[4].pose_odom) @ blind[5].pose_odom
+    np.testing.assert_allclose(poses[5], expected, atol=1e-9)
+    assert ate(poses, blind) < 0.05
+
+
+def test_a_wild_result_is_rejected_by_the_jump_guard(frames, monkeypatch):
+    registrar = make_registrar(RegistrationConfig(method="icp"))
+    registrar.step(frames[0])
+    far = frames[1].pose_gt.copy()
+    far[:3, 3] += [2.0, 0, 0]
+    monkeypatch.setattr(registrar, "_register", lambda frame, prior: (far, 0.99, 0.001))
+    report = registrar.step(frames[1])
+    assert not report.accepted and np.linalg.norm(report.pose[:3, 3] - frames[1].pose_gt[:3, 3]) < 0.1
+
+
+def test_fgr_seed_accumulates_the_full_map_so_its_cost_grows(frames):
+    registrar = make_registrar(RegistrationConfig(method="fgr_seed"))
+    sizes = []
+    for f in frames[:6]:
+        registrar.step(f)
+        sizes.append(len(registrar._map.points))
+    assert all(b > a for a, b in zip(sizes[1:], sizes[2:]))
+    assert not registrar.guarded
+
+
+def test_multiway_closes_the_loop_of_the_initial_spin(frames):
+    registrar, poses = run("multiway", frames[:37], loop_min_gap=30)   # frame 35 is back at frame 0's pose
+    assert registrar.loop_closures >= 1
+    assert ate(poses, frames[:37]) < 0.03
+
+
+def test_unknown_method_is_rejected_with_the_known_ones():
+    with pytest.raises(ValueError, match="fgr_icp"):
+        RegistrationConfig(method="magic")
+
+
+def test_exact_frames_register_to_millimetres():
+    source = open_source(SceneSpec(), PathConfig(max_frames=12), SensorConfig(**HALF, noise=NoiseConfig(enabled=False)))
+    exact = [source.frame(i) for i in range(source.n_frames)]
+    _, est = run("icp", exact)
+    assert ate(est, exact) < 0.005
