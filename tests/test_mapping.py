@@ -16,7 +16,7 @@ from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.types import Frame, Intrinsics
 
-#: A small camera keeps the rendered tests fast; the fusion does not depend on the image size.
+#: A small camera (a quarter of 640x480 in each direction) keeps the rendered tests fast.
 SENSOR = SensorConfig(width=160, height=120, fx=131.25, fy=131.25, cx=79.5, cy=59.5, noise=NoiseConfig(enabled=False))
 #: A camera 1.5 m above the floor looking straight down (optical x = world x, y = -y, z = -z).
 LOOK_DOWN = np.array([[1.0, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 1.5], [0, 0, 0, 1]])
