@@ -33,7 +33,8 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
     z = depth[v, u].astype(np.float64)
     u, v = u * stride, v * stride
     cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
-    points = cam @ pose[:3, :3].T + pose[:3, 3]
+    # einsum, not BLAS matmul: multi-threaded BLAS on (N,3)x(3,3) stalls badly when the cores are shared
+    points = np.einsum("nj,ij->ni", cam, pose[:3, :3]) + pose[:3, 3]
     colors = frame.rgb[v, u].astype(np.float64) / 255.0
     return points, colors
 

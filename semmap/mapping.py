@@ -17,8 +17,8 @@ merges to insert. Slots are handed out in key order of each frame's new voxels, 
 every random subset of it) is deterministic.
 
 With ``tsdf=True`` the frames are also integrated into an Open3D ``VoxelBlockGrid`` TSDF (with colour), for
-a triangle mesh of the scene. The tensor grid integrates a 640x480 frame in about 10 ms here; the legacy
-``ScalableTSDFVolume`` took about 1.5 s for a 160x120 frame on the same machine.
+a triangle mesh of the scene. The tensor grid integrates a 640x480 frame in 10-65 ms on the 2-core machine
+(idle to shared); the legacy ``ScalableTSDFVolume`` took about 1.5 s for a 160x120 frame there.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ class MappingConfig:
     stride: int = 2
     #: Most points ``budgeted_points`` hands to a detector (the student report used 500,000).
     point_budget: int = 500_000
-    #: Also integrate a TSDF grid, for ``mesh()`` and mesh export (about doubles the time per frame).
+    #: Also integrate a TSDF grid, for ``mesh()`` and mesh export (10-65 ms more per 640x480 frame).
     tsdf: bool = False
     #: TSDF voxel side, metres.
     tsdf_voxel_size: float = 0.02
