@@ -47,9 +47,12 @@ class RegistrationConfig:
     min_fitness: float = 0.3
     #: ... at most this inlier RMSE (metres) ...
     max_rmse: float = 0.05
-    #: ... and no further than this from the prior (metres, degrees).
+    #: ... and no further than this from a constant-velocity prior (metres, degrees) ...
     max_jump_m: float = 0.25
     max_jump_deg: float = 15.0
+    #: ... or from an odometry prior, which is far more precise over one step (metres, degrees).
+    max_jump_odometry_m: float = 0.04
+    max_jump_odometry_deg: float = 5.0
     #: ``multiway``: a keyframe every this many frames; loop-closure candidates are keyframes at least
     #: ``loop_min_gap`` frames apart whose camera centres are within ``loop_radius_m``.
     keyframe_every: int = 5
@@ -118,8 +121,9 @@ class Registrar:
             return self._record(frame, prior, 0.0, np.inf, False, prior_name, start)
         pose, fitness, rmse = result
         jump_m, jump_deg = pose_difference(prior, pose)
+        max_m, max_deg = self.max_jump(prior_name)
         ok = (fitness >= self.config.min_fitness and rmse <= self.config.max_rmse
-              and jump_m <= self.config.max_jump_m and jump_deg <= self.config.max_jump_deg)
+              and jump_m <= max_m and jump_deg <= max_deg)
         if ok or not self.guarded:
             return self._record(frame, pose, fitness, rmse, ok, None, start)
         log.debug("frame %d rejected (fitness %.2f, rmse %.3f, jump %.2f m %.1f deg): %s prior", frame.index,
@@ -129,6 +133,12 @@ class Registrar:
     def finish(self) -> np.ndarray:
         """All poses (N, 4, 4), final (batch methods re-optimise here)."""
         return np.array(self.poses).reshape(-1, 4, 4)
+
+    def max_jump(self, prior_name: str) -> tuple[float, float]:
+        """How far (metres, degrees) a result may land from a prior of this kind and still be trusted."""
+        if prior_name == "odometry":
+            return self.config.max_jump_odometry_m, self.config.max_jump_odometry_deg
+        return self.config.max_jump_m, self.config.max_jump_deg
 
     @property
     def failures(self) -> int:

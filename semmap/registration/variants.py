@@ -16,7 +16,7 @@ from semmap.types import Frame
 log = logging.getLogger(__name__)
 reg = o3d.pipelines.registration
 #: Fewer points than this in a registration cloud make the step fail (fall back to the prior).
-MIN_POINTS = 50
+MIN_POINTS = 300
 
 
 def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
