@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semmap.evaluation.omq import ClassVocabulary
 from semmap.io.benchbot import DEFAULT_CLASS_LIST
 from semmap.sources.synthetic.shapes import CLUTTER_KINDS, Mesh, clutter_mesh, object_mesh, support_mesh
 from semmap.types import GroundTruthMap
@@ -117,12 +118,8 @@ def build_scene(gt: GroundTruthMap, seed: int = 0, config: SceneConfig | None = 
 
 def _canonical(name: str, gt: GroundTruthMap) -> str | None:
     """The default-class-list name for a GT class (through the GT's synonyms), None if it has none."""
-    n = name.lower()
-    seen = set()
-    while n not in DEFAULT_CLASS_LIST and n in gt.synonyms and n not in seen:
-        seen.add(n)
-        n = gt.synonyms[n]
-    return n if n in DEFAULT_CLASS_LIST and n != "background" else None
+    index = ClassVocabulary(DEFAULT_CLASS_LIST, gt.synonyms).lookup(name)
+    return None if index is None or DEFAULT_CLASS_LIST[index] == "background" else DEFAULT_CLASS_LIST[index]
 
 
 def _translation(t: np.ndarray) -> np.ndarray:
