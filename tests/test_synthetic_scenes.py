@@ -16,7 +16,7 @@ from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene, render_job, render_random_scenes
-from semmap.sources.synthetic.paths import FreeSpace, PathConfig, base_from_pose, plan_path
+from semmap.sources.synthetic.paths import FreeSpace, PathConfig, base_from_pose
 from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.sources.synthetic.scene import (

@@ -85,12 +85,6 @@ class Scene:
     seed: int
     config: SceneConfig = field(default_factory=SceneConfig)
 
-    def obstacles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Footprints (min xy, max xy) of everything the robot must not drive through, (N, 2) each."""
-        lo = np.array([o.centroid[:2] - o.extent[:2] / 2 for o in self.objects if o.extent[2] > 0.03])
-        hi = np.array([o.centroid[:2] + o.extent[:2] / 2 for o in self.objects if o.extent[2] > 0.03])
-        return lo.reshape(-1, 2), hi.reshape(-1, 2)
-
 
 def build_scene(gt: GroundTruthMap, seed: int = 0, config: SceneConfig | None = None, name: str | None = None,
                 keep_free: np.ndarray | None = None) -> Scene:
