@@ -1,21 +1,31 @@
-# `semmap run`: frames from a scene, registered into the world frame, fused into a map, scored.
-#   semmap run scene=miniroom_1 registration=fgr_icp
+# `semmap run`: frames from a scene, registered into the world frame, fused into a map, detected, scored.
+#   semmap run scene=miniroom_1 registration=fgr_icp detector=lift2d
 #   semmap run -m registration=gt,icp,fgr_icp mapping.voxel_size=0.02,0.05
+#   semmap run -m +experiment=registration_variants
 defaults:
   - scene: miniroom_1
   - path: active
   - sensor: kinect
   - registration: fgr_icp
   - mapping: points
+  - detector: lift2d
   - _self_
 
 seed: 0
 max_frames: 0
 progress: true
+# Skip a job whose run directory already holds a finished run of the same config (sweep re-runs).
+resume: true
+
+# Rerun recording (recording.rrd in the run directory; open it with `rerun DIR/recording.rrd`).
+record:
+  enabled: true
+  frame_stride: 5
+  image_scale: 0.5
 
 hydra:
   run:
-    dir: outputs/run/${scene.name}/${registration.method}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/run/${scene.name}/${registration.method}_${detector.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra:job.num}_${hydra:job.override_dirname}
@@ -23,4 +33,4 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress]
+        exclude_keys: [progress, resume, experiment]

@@ -18,7 +18,7 @@ from semmap.errors import InputError
 from semmap.evaluation.omq import evaluate_files
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
-from semmap.tables import markdown, scores_table
+from semmap.tables import collect_runs, markdown, scores_table, write_table
 
 log = logging.getLogger("semmap")
 
@@ -40,6 +40,24 @@ def _eval(args: argparse.Namespace) -> int:
         }
         atomic_write_text(args.json, json.dumps(doc, indent=2))
         log.info("wrote %s", args.json)
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    table = collect_runs(args.dir)
+    out = args.out or args.dir
+    csv_path, md_path = write_table(table, out)
+    sys.stdout.write(md_path.read_text(encoding="utf-8"))
+    log.info("wrote %s and %s", csv_path, md_path)
+    if not args.no_plots:
+        from semmap.plots import plot_sweep
+
+        for path in plot_sweep(args.dir, out, table):
+            log.info("wrote %s", path)
+    not_ok = table["status"].value_counts().drop("ok", errors="ignore")
+    if len(not_ok):
+        log.warning("%s of %d jobs (see the status and error columns)",
+                    ", ".join(f"{n} {status}" for status, n in not_ok.items()), len(table))
     return 0
 
 
@@ -82,6 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--per-object", action="store_true", help="print the per-object table")
     ev.add_argument("--per-class", action="store_true", help="print the per-class table")
     ev.set_defaults(func=_eval)
+
+    tab = sub.add_parser(
+        "table", help="tabulate and plot the run directories of 'semmap run' (one run or a sweep)",
+        description="Collect a run directory, or every job of a Hydra sweep directory, into one row per job "
+                    "(status, overrides, metrics): table.csv with every column, table.md with the main ones "
+                    "(also printed), and the plots that apply (metrics against swept numbers, trajectories, "
+                    "per-class bars). Failed and unfinished jobs are rows too, with their status and error.")
+    tab.add_argument("dir", type=Path, help="a run directory or a sweep directory (e.g. outputs/multirun/DATE)")
+    tab.add_argument("--out", type=Path, default=None, help="folder for the table and plots (default: DIR)")
+    tab.add_argument("--no-plots", action="store_true", help="write the table only")
+    tab.set_defaults(func=_table)
 
     scene = sub.add_parser("scene", help="synthetic scenes").add_subparsers(dest="scene_command", required=True)
     render = scene.add_parser(

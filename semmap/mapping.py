@@ -24,8 +24,6 @@ a triangle mesh of the scene. The tensor grid integrates a 640x480 frame in 10-6
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +32,7 @@ import numpy as np
 import open3d as o3d
 
 from semmap.geometry import back_project
+from semmap.io.files import atomic_write
 from semmap.types import Frame, check_rigid
 
 log = logging.getLogger(__name__)
@@ -266,9 +265,9 @@ class WorldMap:
         """Write the point cloud to ``path_ply`` (and the TSDF mesh to ``mesh_path``), each atomically."""
         mesh = None if mesh_path is None else self.mesh()
         cloud = self.point_cloud()
-        _atomic_o3d_write(Path(path_ply), lambda tmp: o3d.io.write_point_cloud(tmp, cloud))
+        atomic_write(path_ply, lambda tmp: _o3d_write(o3d.io.write_point_cloud, tmp, cloud, path_ply))
         if mesh is not None:
-            _atomic_o3d_write(Path(mesh_path), lambda tmp: o3d.io.write_triangle_mesh(tmp, mesh))
+            atomic_write(mesh_path, lambda tmp: _o3d_write(o3d.io.write_triangle_mesh, tmp, mesh, mesh_path))
         log.info("saved a map of %d points from %d frames to %s", len(cloud.points), self._frames, path_ply)
 
 
@@ -281,15 +280,6 @@ def pack_cells(cells: np.ndarray) -> np.ndarray:
     return (cells[:, 0] << (2 * KEY_BITS)) | (cells[:, 1] << KEY_BITS) | cells[:, 2]
 
 
-def _atomic_o3d_write(path: Path, write: Callable[[str], bool]) -> None:
-    """Run an Open3D writer on a temporary name beside ``path`` (same extension), then rename it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
-    os.close(fd)
-    try:
-        if not write(tmp):
-            raise OSError(f"Open3D could not write {path}")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _o3d_write(writer: Callable[[str, object], bool], tmp: str, geometry: object, path: Path) -> None:
+    if not writer(tmp, geometry):
+        raise OSError(f"Open3D could not write {path}")

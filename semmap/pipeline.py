@@ -1,8 +1,9 @@
-"""``semmap run``: frames from a source, registered into the world frame, fused into a map, scored.
+"""``semmap run``: frames from a source, registered into the world frame, fused into a map, detected, scored.
 
-The pipeline is incremental: each frame is registered and (for incremental registration) fused at once, so
-memory stays bounded by the map; batch registration (``multiway``) fuses after its global optimisation.
-Every artifact goes into the run directory under the names in ``OutputConfig``.
+The pipeline is incremental: each frame is registered, fused and shown to the detector at once, so memory
+stays bounded by the map; batch registration (``multiway``) fuses after its global optimisation. Every
+artifact goes into the run directory under the names in ``OutputConfig``; ``metrics.json`` is written last,
+so its presence marks a finished run.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import json
 import logging
 import resource
 import time
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,16 +22,21 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from semmap import record
+from semmap.detection import DetectorConfig, make_detector
+from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.evaluation.trajectory import trajectory_errors
+from semmap.io.benchbot import write_results
 from semmap.io.files import atomic_write_text
 from semmap.io.tum import write_tum_trajectory
 from semmap.mapping import MappingConfig, WorldMap
+from semmap.record import RecordConfig
 from semmap.registration import RegistrationConfig, make_registrar
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import SensorConfig
-from semmap.types import Trajectory
+from semmap.types import Environment, ObjectMap, Scores, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +51,11 @@ class OutputConfig:
     registration_log: str = "registration.csv"
     map: str = "map.ply"
     mesh: str = "mesh.ply"
+    results: str = "results.json"
+    scores: str = "scores.json"
+    per_object: str = "per_object.csv"
+    per_class: str = "per_class.csv"
+    recording: str = "recording.rrd"
 
 
 @dataclass(frozen=True)
@@ -54,6 +67,8 @@ class PipelineConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     #: Seeds rendering noise and odometry drift (synthetic scenes).
     seed: int = 0
@@ -61,6 +76,8 @@ class PipelineConfig:
     max_frames: int = 0
     #: Show progress bars.
     progress: bool = True
+    #: Skip a job whose run directory holds a finished run of the same config (read by ``semmap.app``).
+    resume: bool = True
 
 
 def peak_rss_mb() -> float:
@@ -68,57 +85,85 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run(cfg: PipelineConfig, out_dir: str | Path) -> dict[str, Any]:
-    """Run the pipeline into ``out_dir``; returns the metrics also written to ``metrics.json``."""
+def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the pipeline into ``out_dir``; returns the metrics also written to ``metrics.json``.
+
+    ``extra`` entries (the app's config hash) are added to the metrics.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    times: dict[str, float] = {"source": 0.0, "registration": 0.0, "mapping": 0.0}
-    t0 = time.perf_counter()
-    source = open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None)
-    times["source"] += time.perf_counter() - t0
+    times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
+    clock = _stopwatch(times)
+    with clock("source"):
+        source = open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None)
     registrar = make_registrar(cfg.registration)
     world = WorldMap(cfg.mapping)
+    detector = make_detector(cfg.detector)
+    rec = record.open_recording(out / cfg.output.recording, cfg.record,
+                                recording_name=f"{cfg.scene.name} {cfg.registration.method} {cfg.detector.name}"
+                                ) if cfg.record.enabled else None
+
+    def fuse(frame, pose) -> None:
+        with clock("mapping"):
+            world.integrate(frame, pose)
+        with clock("detection"):
+            detector.observe(frame, pose)
+        if rec is not None:
+            with clock("recording"):
+                record.log_frame(rec, frame, pose, cfg.record)
+
     stamps, gt_poses, kept = [], [], []
     start = time.perf_counter()
     for i in tqdm(range(source.n_frames), desc=f"{cfg.scene.name} {cfg.registration.method}", unit="frame",
                   disable=not cfg.progress):
-        t = time.perf_counter()
-        frame = source.frame(i)
-        times["source"] += time.perf_counter() - t
-        t = time.perf_counter()
-        report = registrar.step(frame)
-        times["registration"] += time.perf_counter() - t
+        with clock("source"):
+            frame = source.frame(i)
+        with clock("registration"):
+            report = registrar.step(frame)
         stamps.append(frame.timestamp)
         gt_poses.append(frame.pose_gt)
         if registrar.batch:
             kept.append(frame)
         else:
-            t = time.perf_counter()
-            world.integrate(frame, report.pose)
-            times["mapping"] += time.perf_counter() - t
-    t = time.perf_counter()
-    poses = registrar.finish()
-    times["registration"] += time.perf_counter() - t
-    if registrar.batch:
-        t = time.perf_counter()
-        for frame, pose in zip(kept, poses):
-            world.integrate(frame, pose)
-        times["mapping"] += time.perf_counter() - t
+            fuse(frame, report.pose)
+    with clock("registration"):
+        poses = registrar.finish()
+    for frame, pose in zip(kept, poses if registrar.batch else []):
+        fuse(frame, pose)
+    kept.clear()
     elapsed = time.perf_counter() - start
 
     estimated = Trajectory(np.array(stamps), poses)
     write_tum_trajectory(out / cfg.output.trajectory_est, estimated, header=f"{cfg.registration.method} estimate")
-    metrics: dict[str, Any] = {"scene": cfg.scene.name, "registration": cfg.registration.method,
-                               "n_frames": source.n_frames}
+    metrics: dict[str, Any] = {"status": "ok", "scene": cfg.scene.name, "registration": cfg.registration.method,
+                               "detector": cfg.detector.name, "n_frames": source.n_frames}
+    truth = None
     if all(p is not None for p in gt_poses) and gt_poses:
         truth = Trajectory(np.array(stamps), np.array(gt_poses))
         write_tum_trajectory(out / cfg.output.trajectory_gt, truth, header="ground truth")
         metrics.update(trajectory_errors(estimated, truth).as_dict())
     pd.DataFrame([{k: v for k, v in asdict(r).items() if k != "pose"} for r in registrar.reports]).to_csv(
         out / cfg.output.registration_log, index=False)
-    t = time.perf_counter()
-    world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
-    times["save"] = time.perf_counter() - t
+
+    with clock("detection"):
+        objects = detector.detect(world)
+    gt = source.ground_truth
+    environment = gt.environment if gt is not None else Environment(cfg.scene.name, 0)
+    write_results(out / cfg.output.results, objects, environment, task_details(cfg))
+    scores = None
+    if gt is not None:
+        with clock("evaluation"):
+            scores = score_map(gt, objects, ClassVocabulary.from_ground_truths([gt]))
+        write_scores(out, cfg.output, scores, environment)
+        metrics.update({**{k.lower(): v for k, v in scores.official().items()},
+                        "tp": scores.tp, "fp": scores.fp, "fn": scores.fn, "fp_cost": scores.fp_cost})
+    metrics["n_objects"] = len(objects)
+    if rec is not None:
+        with clock("recording"):
+            _log_results(rec, cfg, world, estimated, truth, objects, gt, scores)
+            rec.disconnect()
+    with clock("save"):
+        world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
     metrics.update({
         "frames_per_s": source.n_frames / elapsed if elapsed > 0 else 0.0,
         "registration_failures": registrar.failures,
@@ -127,12 +172,60 @@ def run(cfg: PipelineConfig, out_dir: str | Path) -> dict[str, Any]:
         "map_mb": world.nbytes / 2**20,
         "peak_rss_mb": peak_rss_mb(),
         "seconds": {k: round(v, 3) for k, v in times.items()},
+        **(extra or {}),
     })
     atomic_write_text(out / cfg.output.metrics, json.dumps(metrics, indent=2))
-    log.info("%s / %s: %d frames at %.1f frames/s, %d registration failures; ATE %s m; outputs in %s",
-             cfg.scene.name, cfg.registration.method, source.n_frames, metrics["frames_per_s"],
-             metrics["registration_failures"], _fmt(metrics.get("ate_rmse_m")), out)
+    _log_summary(cfg, metrics, out)
     return metrics
+
+
+def _stopwatch(times: dict[str, float]) -> Callable[[str], AbstractContextManager[None]]:
+    """``with clock("stage"):`` adds the block's wall time to ``times["stage"]``."""
+
+    @contextmanager
+    def clock(stage: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            times[stage] = times.get(stage, 0.0) + time.perf_counter() - start
+
+    return clock
+
+
+def task_details(cfg: PipelineConfig) -> dict[str, Any]:
+    """The BenchBot task this run corresponds to: semantic SLAM, active or passive, with or without GT poses."""
+    mode = "passive" if cfg.path.kind == "passive" else "active"
+    poses = "ground_truth" if cfg.registration.method == "gt" else "dead_reckoning"
+    return {"name": f"semantic_slam:{mode}:{poses}", "results_format": "object_map"}
+
+
+def write_scores(out: Path, names: OutputConfig, scores: Scores, environment: Environment) -> None:
+    """``scores.json`` as ``semmap eval --json`` writes it, and the per-object and per-class CSVs."""
+    doc = {"environment_details": [environment.details or {"name": environment.name, "variant": environment.variant}],
+           "scores": scores.official(),
+           "counts": {"TP": scores.tp, "FP": scores.fp, "FN": scores.fn, "fp_cost": scores.fp_cost}}
+    atomic_write_text(out / names.scores, json.dumps(doc, indent=2))
+    atomic_write_text(out / names.per_object, scores.per_object.to_csv(index=False))
+    atomic_write_text(out / names.per_class, scores.per_class.to_csv(index=False))
+
+
+def _log_results(rec, cfg: PipelineConfig, world: WorldMap, estimated: Trajectory, truth: Trajectory | None,
+                 objects: ObjectMap, gt, scores: Scores | None) -> None:
+    record.log_trajectories(rec, estimated, truth)
+    points, colors = world.points()
+    record.log_map(rec, points, colors, cfg.record, seed=cfg.seed)
+    record.log_objects(rec, objects, gt, None if scores is None else scores.per_object)
+
+
+def _log_summary(cfg: PipelineConfig, metrics: dict[str, Any], out: Path) -> None:
+    stages = ", ".join(f"{k} {v:.1f} s" for k, v in metrics["seconds"].items())
+    log.info("%s / %s / %s: %d frames at %.1f frames/s; %d registration failures; ATE %s m; OMQ %s (%s objects)",
+             cfg.scene.name, cfg.registration.method, cfg.detector.name, metrics["n_frames"],
+             metrics["frames_per_s"], metrics["registration_failures"], _fmt(metrics.get("ate_rmse_m")),
+             _fmt(metrics.get("omq")), metrics["n_objects"])
+    log.info("time per stage: %s", stages)
+    log.info("outputs in %s", out)
 
 
 def _fmt(value: float | None) -> str:

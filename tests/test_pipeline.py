@@ -1,4 +1,5 @@
-"""`semmap run` as a user runs it: one command, a run directory with config, metrics, trajectories and map."""
+"""`semmap run` as a user runs it: one command, a run directory with config, metrics, trajectories, map, object
+map, scores, tables and a Rerun recording; sweeps that survive failing jobs and resume."""
 
 from __future__ import annotations
 
@@ -7,9 +8,14 @@ import subprocess
 import sys
 
 import open3d as o3d
+import pandas as pd
 import pytest
 
+from semmap.cli import main as semmap_main
+from semmap.io.benchbot import load_results
 from semmap.io.tum import read_tum_trajectory
+from semmap.record import read_recording
+from semmap.tables import collect_runs
 
 SMALL = ["sensor.width=160", "sensor.height=120", "sensor.fx=131.25", "sensor.fy=131.25", "sensor.cx=79.5",
          "sensor.cy=59.5"]
@@ -36,8 +42,47 @@ def test_run_on_a_twin_writes_config_metrics_trajectories_and_map(tmp_path):
     assert len(o3d.io.read_point_cloud(str(out / "map.ply")).points) > 1000
 
 
+def test_run_writes_a_results_file_that_semmap_eval_scores_as_the_run_did(tmp_path, capsys):
+    proc, out = semmap_run(["registration=gt", "detector=oracle", "max_frames=8", *SMALL], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert {"omq", "avg_pairwise", "avg_label", "avg_spatial", "avg_fp_quality", "tp", "fp", "fn"} <= set(metrics)
+    results = load_results(out / "results.json")
+    assert len(results.object_map) == metrics["n_objects"] > 0
+    assert results.environments[0].key == "miniroom:1"
+    assert semmap_main(["eval", str(out / "results.json"), "--json", str(tmp_path / "rescored.json")]) == 0
+    rescored = json.loads((tmp_path / "rescored.json").read_text())["scores"]
+    assert rescored["OMQ"] == pytest.approx(metrics["omq"], abs=1e-9)
+    assert json.loads((out / "scores.json").read_text())["scores"]["OMQ"] == pytest.approx(metrics["omq"])
+    per_object = pd.read_csv(out / "per_object.csv")
+    assert (per_object["status"] == "TP").sum() == metrics["tp"]
+    assert (per_object["status"] == "FN").sum() == metrics["fn"]
+    assert pd.read_csv(out / "per_class.csv")["tp"].sum() == metrics["tp"]
+
+
+def test_run_recording_holds_the_fixed_entity_tree_with_one_box_per_object(tmp_path):
+    proc, out = semmap_run(["registration=gt", "detector=oracle", "max_frames=6", "record.frame_stride=2", *SMALL],
+                           tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    chunks = read_recording(out / "recording.rrd")
+    for entity in ("world/camera", "world/camera/image/rgb", "world/camera/image/depth", "world/map",
+                   "world/trajectory/estimated", "world/trajectory/ground_truth", "world/objects/predicted",
+                   "world/objects/ground_truth"):
+        assert entity in chunks, entity
+
+    def boxes(entity):
+        return sum(len(row) for chunk in chunks[entity] for row in chunk.get("Boxes3D:half_sizes", []) if row)
+
+    assert boxes("world/objects/predicted") == metrics["n_objects"]
+    assert boxes("world/objects/ground_truth") == metrics["tp"] + metrics["fn"] == 18
+    frames = {f for chunk in chunks["world/camera/image/rgb"] for f in chunk.get("frame", [])}
+    assert len(frames) == 3
+
+
 def test_run_on_the_real_tum_cabinet(tmp_path):
-    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=3", "mapping=tsdf"], tmp_path)
+    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=3", "mapping=tsdf",
+                            "detector=none"], tmp_path)
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["n_frames"] == 3 and metrics["ate_rmse_m"] == pytest.approx(0.0, abs=1e-9)
@@ -48,3 +93,30 @@ def test_unknown_registration_variant_fails_naming_the_options(tmp_path):
     proc, _ = semmap_run(["registration=magic"], tmp_path)
     assert proc.returncode != 0
     assert "registration" in proc.stderr and "fgr_icp" in proc.stderr
+
+
+def test_lift2d_on_frames_without_masks_fails_naming_the_field(tmp_path):
+    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=lift2d"], tmp_path)
+    assert proc.returncode == 2
+    assert "detector.mask_provider" in proc.stderr and "Traceback" not in proc.stderr
+    assert json.loads((out / "failure.json").read_text())["status"] == "failed"
+    assert not (out / "metrics.json").exists()
+
+
+def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_finished(tmp_path):
+    sweep = tmp_path / "sweep"
+    args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+            "scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=none,lift2d", "record.enabled=false",
+            f"hydra.sweep.dir={sweep}", "progress=false"]
+    first = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    table = collect_runs(sweep).set_index("detector")
+    assert table.loc["none", "status"] == "ok" and table.loc["lift2d", "status"] == "failed"
+    assert "mask_provider" in table.loc["lift2d", "error"]
+    done = sweep / table.loc["none", "job"] / "metrics.json"
+    stamp = done.stat().st_mtime_ns
+    second = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr
+    assert done.stat().st_mtime_ns == stamp
+    assert "skipping it" in (done.parent / "app.log").read_text()
+    assert collect_runs(sweep).set_index("detector").loc["lift2d", "status"] == "failed"

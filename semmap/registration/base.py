@@ -12,6 +12,11 @@ from semmap.types import Frame
 
 log = logging.getLogger(__name__)
 
+#: The report's hard-coded start: the optical frame turned to z-up world axes (looking along +x) at the
+#: world origin, 1 m up, wherever the robot really starts.
+FIXED_CAMERA_TO_WORLD = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0],
+                                  [0.0, 0.0, 0.0, 1.0]])
+
 METHODS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway")
 
 
@@ -53,6 +58,10 @@ class RegistrationConfig:
     #: ... or from an odometry prior, which is far more precise over one step (metres, degrees).
     max_jump_odometry_m: float = 0.04
     max_jump_odometry_deg: float = 5.0
+    #: Where the first frame is placed: ``initial_pose`` (the known start pose: the map is in the world
+    #: frame) or ``fixed`` (the student report's hard-coded camera-to-world matrix, ``FIXED_CAMERA_TO_WORLD``,
+    #: whatever the robot's start pose: the map is off by the start pose's error).
+    anchor: str = "initial_pose"
     #: ``multiway``: a keyframe every this many frames; loop-closure candidates are keyframes at least
     #: ``loop_min_gap`` frames apart whose camera centres are within ``loop_radius_m``.
     keyframe_every: int = 5
@@ -66,6 +75,8 @@ class RegistrationConfig:
             raise ValueError(f"registration.method must be one of {METHODS}, got {self.method!r}")
         if self.icp_method not in ("point_to_plane", "colored"):
             raise ValueError(f"registration.icp_method must be point_to_plane or colored, got {self.icp_method!r}")
+        if self.anchor not in ("initial_pose", "fixed"):
+            raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
         if self.prior not in ("odometry", "constant_velocity", "none"):
             raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")
 
@@ -154,6 +165,8 @@ class Registrar:
         """Hook: a pose for ``frame`` was decided (update local maps)."""
 
     def _initial_pose(self, frame: Frame) -> np.ndarray:
+        if self.config.anchor == "fixed":
+            return FIXED_CAMERA_TO_WORLD.copy()
         if frame.pose_gt is not None:
             return np.asarray(frame.pose_gt, float)
         if frame.pose_odom is not None:

@@ -1,0 +1,38 @@
+"""Detectors: from the fused world map (and the posed frames) to an ``ObjectMap`` over the 30 RVSU classes.
+
+``make_detector(config)`` builds the one named by ``config.name``:
+
+- ``none``: an empty map (mapping-only runs);
+- ``oracle``: the renderer's instance masks fused through the estimated poses (the mapping ceiling);
+- ``lift2d``: 2D masks (the renderer's, degraded, or a user's segmenter) lifted and fused by 3D overlap;
+- ``geometric``: planes removed, clusters boxed, classified by a small classifier on shape and colour.
+"""
+
+from __future__ import annotations
+
+from semmap.detection.base import CLASS_LIST, DETECTORS, Detector, DetectorConfig, MaskNoiseConfig
+from semmap.types import ObjectMap
+
+__all__ = ["CLASS_LIST", "DETECTORS", "Detector", "DetectorConfig", "MaskNoiseConfig", "make_detector"]
+
+
+class _NoDetector(Detector):
+    def detect(self, world) -> ObjectMap:
+        return ObjectMap.empty(CLASS_LIST)
+
+
+def make_detector(config: DetectorConfig) -> Detector:
+    """The detector for ``config.name``."""
+    if config.name == "none":
+        return _NoDetector(config)
+    if config.name == "oracle":
+        from semmap.detection.oracle import OracleDetector
+
+        return OracleDetector(config)
+    if config.name == "lift2d":
+        from semmap.detection.lift2d import Lift2dDetector
+
+        return Lift2dDetector(config)
+    from semmap.detection.geometric import GeometricDetector
+
+    return GeometricDetector(config)

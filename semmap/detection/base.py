@@ -1,0 +1,149 @@
+"""The detector interface and its configuration.
+
+A detector turns the fused world map (and, for those that need them, the posed frames) into an
+``ObjectMap``: axis-aligned world cuboids with ``label_probs`` over BenchBot's 30 classes plus background
+(spec §6.3). Detectors that work per frame (``oracle``, ``lift2d``) see every frame through ``observe`` as
+the pipeline registers it, so they keep only what they fuse, never the frames; detectors that work on the
+map alone (``geometric``, learned ones) ignore ``observe``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semmap.io.benchbot import DEFAULT_CLASS_LIST
+from semmap.types import Frame, ObjectMap
+
+#: The classes a detector scores, background last (the order of BenchBot's ``DEFAULT_CLASS_LIST``).
+CLASS_LIST: tuple[str, ...] = DEFAULT_CLASS_LIST
+#: The 30 object classes (``CLASS_LIST`` without background).
+OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "background")
+#: The challenge classes a 10-class SUN RGB-D detector (the report's VoteNet) knows.
+SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
+
+DETECTORS = ("none", "oracle", "lift2d", "geometric")
+
+
+@dataclass(frozen=True)
+class MaskNoiseConfig:
+    """How ``lift2d``'s mask provider degrades the renderer's masks to stand in for a real 2D segmenter."""
+
+    #: Probability that an instance's mask is missing from a frame.
+    miss_rate: float = 0.0
+    #: Pixels by which each mask is eroded (positive) or dilated (negative) at its edge.
+    erode_px: int = 0
+    #: Probability that an instance's label in a frame is replaced by a random other class.
+    confusion_rate: float = 0.0
+    #: Masks smaller than this many pixels are dropped (a segmenter's minimum size).
+    min_pixels: int = 200
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Which detector runs, the classes it may report and how its class scores become probabilities."""
+
+    #: One of ``DETECTORS`` (``none`` writes an empty map).
+    name: str = "oracle"
+    #: Classes the detector may report; empty = all 30. Others are dropped (the report's VoteNet knew 5).
+    classes: list[str] = field(default_factory=list)
+    #: ``calibrated``: the detector's class distribution, sharpened or softened by ``temperature``;
+    #: ``one_hot``: its top class alone at probability ``one_hot_confidence`` (the report's labels).
+    labels: str = "calibrated"
+    temperature: float = 1.0
+    one_hot_confidence: float = 0.9
+    #: Objects with fewer fused points (map voxels) than this are dropped.
+    min_points: int = 30
+    #: Objects seen in fewer frames than this are dropped (``oracle``, ``lift2d``).
+    min_observations: int = 3
+    #: Voxel side used to fuse per-object points (``oracle``, ``lift2d``), metres.
+    voxel_size: float = 0.01
+    #: Box bounds are these lower/upper percentiles of an object's points (robust to stray points).
+    bound_percentile: float = 1.0
+    #: Only every stride-th pixel row and column is lifted (``oracle``, ``lift2d``).
+    stride: int = 2
+    #: Pixels beyond this depth are not lifted, metres.
+    max_depth: float = 5.0
+    #: ``lift2d``: where masks come from (``renderer`` or a ``module:Class`` path) and how they are degraded.
+    mask_provider: str = "renderer"
+    masks: MaskNoiseConfig = field(default_factory=MaskNoiseConfig)
+    #: ``lift2d``: a segment joins the object it overlaps most, by at least this fraction of the smaller
+    #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
+    associate_iou: float = 0.3
+    associate_voxel: float = 0.05
+    #: ``geometric``: path of the classifier weights (empty: the bundled ones).
+    weights: str = ""
+    #: Seeds mask degradation and any sampling.
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.name not in DETECTORS:
+            raise ValueError(f"detector.name must be one of {DETECTORS}, got {self.name!r}")
+        if self.labels not in ("calibrated", "one_hot"):
+            raise ValueError(f"detector.labels must be calibrated or one_hot, got {self.labels!r}")
+        unknown = sorted(set(self.classes) - set(OBJECT_CLASSES))
+        if unknown:
+            raise ValueError(f"detector.classes has unknown classes {unknown}; known: {list(OBJECT_CLASSES)}")
+        if not 0 < self.one_hot_confidence <= 1:
+            raise ValueError(f"detector.one_hot_confidence must be in (0, 1], got {self.one_hot_confidence!r}")
+        if not self.temperature > 0:
+            raise ValueError(f"detector.temperature must be positive, got {self.temperature!r}")
+
+
+class Detector:
+    """Base class: ``observe`` each posed frame (optional), then ``detect`` on the world map."""
+
+    def __init__(self, config: DetectorConfig):
+        self.config = config
+
+    def observe(self, frame: Frame, pose: np.ndarray) -> None:
+        """See one frame at its estimated pose (T_world_camera). Map-only detectors ignore it."""
+
+    def detect(self, world) -> ObjectMap:
+        """The object map of everything seen so far (``world`` is the fused ``WorldMap``)."""
+        raise NotImplementedError
+
+
+def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray) -> ObjectMap:
+    """An ``ObjectMap`` from per-object class scores (N, 30) that sum to at most 1 per row.
+
+    Applies the config's class restriction (scores of other classes are zeroed; objects left with none are
+    dropped) and label mode (``one_hot`` or ``calibrated`` with ``temperature``).
+    """
+    scores = np.asarray(scores, float).reshape(-1, len(OBJECT_CLASSES))
+    if config.classes:
+        allowed = np.isin(OBJECT_CLASSES, config.classes)
+        scores = scores * allowed
+    keep = scores.sum(1) > 0
+    centroids, extents, scores = np.asarray(centroids)[keep], np.asarray(extents)[keep], scores[keep]
+    if config.labels == "one_hot":
+        probs = np.zeros_like(scores)
+        probs[np.arange(len(scores)), scores.argmax(1)] = config.one_hot_confidence
+    else:
+        probs = temper(scores, config.temperature)
+    full = np.zeros((len(probs), len(CLASS_LIST)))
+    full[:, :len(OBJECT_CLASSES)] = probs
+    return ObjectMap(CLASS_LIST, centroids.reshape(-1, 3), extents.reshape(-1, 3), full)
+
+
+def temper(probs: np.ndarray, temperature: float) -> np.ndarray:
+    """Probabilities raised to ``1 / temperature`` and renormalised to each row's original total mass.
+
+    ``temperature`` > 1 softens, < 1 sharpens; the mass left for background (1 - row sum) is unchanged.
+    """
+    probs = np.asarray(probs, float)
+    mass = probs.sum(1, keepdims=True)
+    with np.errstate(divide="ignore"):
+        logits = np.where(probs > 0, np.log(np.where(probs > 0, probs, 1.0)), -np.inf) / temperature
+    logits -= np.max(np.where(np.isfinite(logits), logits, -1e300), axis=1, keepdims=True)
+    weights = np.exp(logits)
+    total = weights.sum(1, keepdims=True)
+    return np.where(total > 0, weights / np.where(total > 0, total, 1.0) * mass, 0.0)
+
+
+def box_from_points(points: np.ndarray, percentile: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and full extent of the axis-aligned box spanning the ``percentile``..``100-percentile`` bounds."""
+    lo = np.percentile(points, percentile, axis=0)
+    hi = np.percentile(points, 100.0 - percentile, axis=0)
+    return (lo + hi) / 2.0, np.maximum(hi - lo, 1e-3)

@@ -1,0 +1,102 @@
+"""Per-object fusion of lifted 2D segments: the shared core of ``oracle`` and ``lift2d``.
+
+Each object keeps the sorted packed keys of the world voxels its segments covered (so memory grows with the
+objects' surface, not with the frames), a coarser key set for association, and a histogram of the class
+scores its segments carried. The two detectors differ only in how a segment finds its object: ``oracle``
+by the renderer's instance id, ``lift2d`` by 3D overlap with what is already fused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points
+from semmap.geometry import back_project
+from semmap.mapping import KEY_BITS, pack_cells
+from semmap.types import Frame
+
+_OFFSET = 1 << (KEY_BITS - 1)
+_MASK = (1 << KEY_BITS) - 1
+
+
+@dataclass
+class FusedObject:
+    """One object's fused voxels (fine and coarse packed keys) and its accumulated class scores."""
+
+    keys: np.ndarray
+    coarse: np.ndarray
+    scores: np.ndarray = field(default_factory=lambda: np.zeros(len(OBJECT_CLASSES)))
+    observations: int = 0
+
+    def add(self, keys: np.ndarray, coarse: np.ndarray, scores: np.ndarray) -> None:
+        self.keys = np.union1d(self.keys, keys)
+        self.coarse = np.union1d(self.coarse, coarse)
+        self.scores = self.scores + scores
+        self.observations += 1
+
+
+def unpack_cells(keys: np.ndarray) -> np.ndarray:
+    """Integer voxel cells (N, 3) of packed keys (the inverse of ``semmap.mapping.pack_cells``)."""
+    keys = np.asarray(keys, np.int64)
+    cells = np.stack([(keys >> (2 * KEY_BITS)) & _MASK, (keys >> KEY_BITS) & _MASK, keys & _MASK], axis=1)
+    return cells - _OFFSET
+
+
+def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: DetectorConfig,
+                 coarse_voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique fine and coarse voxel keys of the masked pixels lifted to the world at ``pose``."""
+    points, _ = back_project(frame, pose, config.max_depth, config.stride, mask=mask)
+    if not len(points):
+        empty = np.zeros(0, np.int64)
+        return empty, empty
+    fine = np.unique(pack_cells(np.floor(points / config.voxel_size)))
+    coarse = np.unique(pack_cells(np.floor(points / coarse_voxel)))
+    return fine, coarse
+
+
+def object_boxes(objects: list[FusedObject], config: DetectorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroids, extents and class scores (the mean of their segments') of the objects worth reporting.
+
+    An object is reported with at least ``min_points`` voxels seen in at least ``min_observations`` frames.
+
+    The box spans the voxel centres' robust bounds: a surface's outermost voxel centres lie, on average, on
+    the surface, so adding a voxel would overstate small objects (a 6 cm cup by a third).
+    """
+    centroids, extents, scores = [], [], []
+    for obj in objects:
+        if len(obj.keys) < config.min_points or obj.observations < config.min_observations or obj.scores.sum() <= 0:
+            continue
+        points = (unpack_cells(obj.keys) + 0.5) * config.voxel_size
+        centre, extent = box_from_points(points, config.bound_percentile)
+        centroids.append(centre)
+        extents.append(extent)
+        scores.append(obj.scores / obj.observations)
+    n = len(centroids)
+    return (np.reshape(centroids, (n, 3)), np.reshape(extents, (n, 3)),
+            np.reshape(scores, (n, len(OBJECT_CLASSES))))
+
+
+def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[FusedObject]:
+    """Objects merged while two of them share at least ``min_overlap`` of the smaller one's coarse voxels.
+
+    Frame-by-frame association splits a large object seen in parts (a bed from its foot, then its side)
+    into fragments that only overlap once both are complete; this joins them. Larger objects absorb smaller.
+    """
+    objects = sorted(objects, key=lambda o: -len(o.coarse))
+    merged = True
+    while merged:
+        merged = False
+        for i, big in enumerate(objects):
+            for j in range(len(objects) - 1, i, -1):
+                small = objects[j]
+                shared = np.intersect1d(big.coarse, small.coarse, assume_unique=True).size
+                if shared and shared / min(len(big.coarse), len(small.coarse)) >= min_overlap:
+                    big.keys = np.union1d(big.keys, small.keys)
+                    big.coarse = np.union1d(big.coarse, small.coarse)
+                    big.scores = big.scores + small.scores
+                    big.observations += small.observations
+                    del objects[j]
+                    merged = True
+    return objects

@@ -1,0 +1,124 @@
+"""``lift2d``: per-frame 2D instance masks lifted with depth and pose, associated in 3D, fused into objects.
+
+Masks come from a ``MaskProvider``. The default, ``RendererMasks``, hands out the renderer's instance masks,
+degraded as a real 2D segmenter would be (``DetectorConfig.masks``: missed masks, eroded or dilated edges,
+label confusions, a minimum size), and forgets the instance ids: association is by geometry alone, as it
+would be for a real segmenter. A user's own segmenter plugs in through ``detector.mask_provider`` (a
+``module:Class`` path; the class is built with the detector config and called once per frame).
+
+Association: a segment's coarse voxels (``associate_voxel``, coarser than the map so that registration
+jitter still overlaps) are compared with every fused object's; it joins the object with the largest overlap
+``|segment ∩ object| / min(|segment|, |object|)`` above ``associate_iou``, else starts a new object. At the
+end, objects that overlap as much are merged (fragments of a large object seen in parts), and objects seen
+in fewer than ``min_observations`` frames are dropped (a segmenter's one-off mistakes). The class histogram
+of an object's segments, normalised, is its label distribution.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy import ndimage
+
+from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise
+from semmap.detection.fusion import FusedObject, merge_overlapping, object_boxes, segment_keys
+from semmap.errors import InputError
+from semmap.types import Frame, ObjectMap
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One 2D instance in a frame: its pixel mask and its class scores over ``OBJECT_CLASSES`` (sum <= 1)."""
+
+    mask: np.ndarray
+    scores: np.ndarray
+
+
+class MaskProvider(Protocol):
+    """Anything that turns a frame into 2D instance segments."""
+
+    def __call__(self, frame: Frame) -> list[Segment]: ...
+
+
+class RendererMasks:
+    """The renderer's instance masks, degraded by ``config.masks`` with a generator seeded by ``config.seed``."""
+
+    def __init__(self, config: DetectorConfig):
+        self.noise = config.masks
+        self.rng = np.random.default_rng(config.seed)
+
+    def __call__(self, frame: Frame) -> list[Segment]:
+        if frame.instance_ids is None or frame.class_ids is None:
+            raise InputError(f"frame {frame.index} has no instance masks for lift2d's renderer mask provider; "
+                             "use a synthetic scene, a sequence folder with instance/ and class/ masks, or set "
+                             "detector.mask_provider", field="detector.mask_provider")
+        noise, rng = self.noise, self.rng
+        segments = []
+        for instance in np.unique(frame.instance_ids[frame.class_ids > 0]):
+            mask = frame.instance_ids == instance
+            class_id = int(np.bincount(frame.class_ids[mask]).argmax())
+            if class_id == 0 or rng.random() < noise.miss_rate:
+                continue
+            if noise.erode_px > 0:
+                mask = ndimage.binary_erosion(mask, iterations=noise.erode_px)
+            elif noise.erode_px < 0:
+                mask = ndimage.binary_dilation(mask, iterations=-noise.erode_px)
+            if mask.sum() < noise.min_pixels:
+                continue
+            label = class_id - 1
+            if rng.random() < noise.confusion_rate:
+                label = int(rng.choice([c for c in range(len(OBJECT_CLASSES)) if c != label]))
+            scores = np.zeros(len(OBJECT_CLASSES))
+            scores[label] = 1.0
+            segments.append(Segment(mask, scores))
+        return segments
+
+
+def load_provider(spec: str, config: DetectorConfig) -> MaskProvider:
+    """The mask provider named by ``spec``: ``renderer`` or ``package.module:Class``."""
+    if spec == "renderer":
+        return RendererMasks(config)
+    module, _, name = spec.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise InputError(f"cannot load mask provider {spec!r} ({err}); expected 'renderer' or 'module:Class'",
+                         field="detector.mask_provider") from None
+    return cls(config)
+
+
+class Lift2dDetector(Detector):
+    """Lifts each frame's 2D segments to 3D and fuses them into objects by 3D overlap."""
+
+    def __init__(self, config: DetectorConfig):
+        super().__init__(config)
+        self.provider = load_provider(config.mask_provider, config)
+        self._objects: list[FusedObject] = []
+
+    def observe(self, frame: Frame, pose: np.ndarray) -> None:
+        for segment in self.provider(frame):
+            fine, coarse = segment_keys(frame, pose, segment.mask, self.config, self.config.associate_voxel)
+            if not len(fine):
+                continue
+            best, best_overlap = None, self.config.associate_iou
+            for obj in self._objects:
+                shared = np.intersect1d(coarse, obj.coarse, assume_unique=True).size
+                if shared:
+                    overlap = shared / min(len(coarse), len(obj.coarse))
+                    if overlap >= best_overlap:
+                        best, best_overlap = obj, overlap
+            if best is None:
+                best = FusedObject(fine[:0], coarse[:0])
+                self._objects.append(best)
+            best.add(fine, coarse, segment.scores)
+
+    def detect(self, world) -> ObjectMap:
+        self._objects = merge_overlapping(self._objects, self.config.associate_iou)
+        centroids, extents, scores = object_boxes(self._objects, self.config)
+        return finalise(self.config, centroids, extents, scores)

@@ -1,0 +1,139 @@
+"""Detectors behind one interface: class restriction and label modes, the oracle's fusion through estimated
+poses, lift2d's association without instance ids, its mask degradations and its plug-in point."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from semmap.detection import CLASS_LIST, DetectorConfig, MaskNoiseConfig, make_detector
+from semmap.detection.base import OBJECT_CLASSES, finalise, temper
+from semmap.detection.lift2d import Segment
+from semmap.errors import InputError
+from semmap.evaluation.omq import ClassVocabulary, score_map
+from semmap.mapping import WorldMap
+from semmap.sources import open_source
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.paths import PathConfig
+from semmap.sources.synthetic.render import SensorConfig
+
+SENSOR = SensorConfig(width=320, height=240, fx=262.5, fy=262.5, cx=159.5, cy=119.5)
+
+
+@pytest.fixture(scope="module")
+def twin():
+    """Twenty noisy frames of twin miniroom:1 on the active path, and its ground truth."""
+    source = open_source(SceneSpec(name="miniroom_1", kind="twin", environment="miniroom:1"), PathConfig(),
+                         SENSOR, seed=0, max_frames=20)
+    return list(source), source.ground_truth
+
+
+def detect(config: DetectorConfig, frames, pose_of=lambda f: f.pose_gt):
+    detector = make_detector(config)
+    for frame in frames:
+        detector.observe(frame, pose_of(frame))
+    return detector.detect(WorldMap())
+
+
+def omq(twin, object_map):
+    _, gt = twin
+    return score_map(gt, object_map, ClassVocabulary.from_ground_truths([gt]))
+
+
+def scores_for(*classes):
+    scores = np.zeros((len(classes), len(OBJECT_CLASSES)))
+    for i, c in enumerate(classes):
+        scores[i, OBJECT_CLASSES.index(c)] = 1.0
+    return scores
+
+
+def test_class_restriction_drops_objects_of_unknown_classes():
+    boxes = np.zeros((3, 3)), np.ones((3, 3))
+    result = finalise(DetectorConfig(classes=["chair", "bed"]), *boxes, scores_for("chair", "cup", "bed"))
+    assert len(result) == 2 and result.class_list == CLASS_LIST
+    assert [CLASS_LIST[i] for i in result.label_probs.argmax(1)] == ["chair", "bed"]
+
+
+def test_one_hot_labels_put_the_configured_confidence_on_the_top_class_only():
+    scores = np.array([[0.6, 0.3] + [0.0] * 28])
+    result = finalise(DetectorConfig(labels="one_hot", one_hot_confidence=0.9), np.zeros((1, 3)), np.ones((1, 3)),
+                      scores)
+    assert result.label_probs[0, 0] == pytest.approx(0.9) and result.label_probs[0, 1:].sum() == 0
+
+
+def test_temperature_softens_or_sharpens_but_keeps_the_background_mass():
+    probs = np.array([[0.6, 0.2, 0.0], [0.0, 0.0, 0.0]])
+    soft, sharp = temper(probs, 4.0), temper(probs, 0.25)
+    np.testing.assert_allclose(soft.sum(1), [0.8, 0.0])
+    np.testing.assert_allclose(sharp.sum(1), [0.8, 0.0])
+    assert soft[0, 0] < 0.6 < sharp[0, 0] and soft[0, 2] == 0.0
+
+
+def test_unknown_class_or_detector_is_rejected():
+    with pytest.raises(ValueError, match="unknown classes"):
+        DetectorConfig(classes=["sofa bed"])
+    with pytest.raises(ValueError, match="detector.name"):
+        DetectorConfig(name="votenet3000")
+
+
+def test_oracle_boxes_match_the_ground_truth_they_came_from(twin):
+    frames, _ = twin
+    scores = omq(twin, detect(DetectorConfig(name="oracle"), frames))
+    assert scores.tp >= 8 and scores.fp == 0
+    assert scores.avg_label == 1.0 and scores.avg_spatial > 0.5
+
+
+def test_oracle_carries_the_registration_error_of_its_poses(twin):
+    frames, _ = twin
+    shift = np.eye(4)
+    shift[:3, 3] = [0.15, -0.1, 0.0]
+    exact = omq(twin, detect(DetectorConfig(name="oracle"), frames))
+    shifted = omq(twin, detect(DetectorConfig(name="oracle"), frames, lambda f: shift @ f.pose_gt))
+    assert shifted.avg_spatial < exact.avg_spatial - 0.1
+
+
+def test_lift2d_with_clean_masks_associates_without_instance_ids_close_to_the_oracle(twin):
+    frames, _ = twin
+    oracle = omq(twin, detect(DetectorConfig(name="oracle"), frames))
+    lifted = omq(twin, detect(DetectorConfig(name="lift2d", masks=MaskNoiseConfig(min_pixels=0)), frames))
+    assert lifted.tp >= oracle.tp - 1 and lifted.fp <= 3
+    assert lifted.omq > 0.7 * oracle.omq
+
+
+def test_lift2d_label_confusion_lowers_label_quality_and_missed_masks_lose_objects(twin):
+    frames, _ = twin
+    clean = omq(twin, detect(DetectorConfig(name="lift2d"), frames))
+    confused = omq(twin, detect(DetectorConfig(name="lift2d", masks=MaskNoiseConfig(confusion_rate=0.5)), frames))
+    blind = detect(DetectorConfig(name="lift2d", masks=MaskNoiseConfig(miss_rate=1.0)), frames)
+    assert confused.avg_label < clean.avg_label - 0.2
+    assert len(blind) == 0
+
+
+def test_lift2d_takes_a_users_segmenter_by_module_and_class(twin, monkeypatch):
+    frames, _ = twin
+
+    class HalfImageChair:
+        """Says the left half of every image is a chair."""
+
+        def __init__(self, config):
+            self.config = config
+
+        def __call__(self, frame):
+            mask = np.zeros(frame.depth.shape, bool)
+            mask[:, : frame.depth.shape[1] // 2] = True
+            return [Segment(mask, scores_for("chair")[0] * 0.7)]
+
+    module = types.ModuleType("my_segmenter")
+    module.HalfImageChair = HalfImageChair
+    monkeypatch.setitem(sys.modules, "my_segmenter", module)
+    result = detect(DetectorConfig(name="lift2d", mask_provider="my_segmenter:HalfImageChair"), frames[:4])
+    assert len(result) >= 1
+    assert np.allclose(result.label_probs[:, CLASS_LIST.index("chair")], 0.7)
+
+
+def test_unloadable_mask_provider_names_the_field():
+    with pytest.raises(InputError, match="detector.mask_provider"):
+        make_detector(DetectorConfig(name="lift2d", mask_provider="no_such_module:Segmenter"))
