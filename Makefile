@@ -25,8 +25,11 @@ $(STAMP): requirements.lock pyproject.toml .ci/system-deps.sh
 
 env: $(STAMP)
 
+# The main job on the embedded default scene (twin miniroom:1): render, register, map, detect, score, record;
+# then the OMQ breakdown of its results.json, scored as benchbot_eval would.
 demo: $(STAMP)
-	$(BIN)/semmap eval semmap/data/examples/miniroom_1_perturbed_results.json --per-class --json outputs/demo/scores.json
+	$(BIN)/semmap run hydra.run.dir=outputs/demo
+	$(BIN)/semmap eval outputs/demo/results.json --per-class
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
