@@ -28,9 +28,10 @@ hydra:
     dir: outputs/run/${scene.name}/${registration.method}_${detector.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra:job.num}_${hydra:job.override_dirname}
+    # Named by the job's overrides alone, so a re-run (or a partial re-run) of a sweep finds each job's folder.
+    subdir: ${hydra:job.override_dirname}
   job:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, resume, experiment]
+        exclude_keys: [progress, resume]

@@ -15,6 +15,7 @@ import hashlib
 import json
 import logging
 import os
+import subprocess
 import sys
 import traceback
 from pathlib import Path
@@ -100,6 +101,21 @@ def _main(cfg: DictConfig) -> dict | None:
         log.error("job %s failed (%s: %s); see %s; the sweep goes on", out_dir, type(err).__name__, err,
                   Path(out_dir) / FAILURE)
         return None
+
+
+def launch(overrides: list[str], out_dir: str | Path, multirun: bool = False, check: bool = True,
+           capture: bool = True) -> subprocess.CompletedProcess:
+    """Run ``semmap run [-m] OVERRIDES`` into ``out_dir`` in a subprocess, as a user would from the shell.
+
+    For notebooks and scripts: Hydra keeps global state and reconfigures logging, so a subprocess leaves
+    the caller untouched. ``out_dir`` is the run directory (or, with ``multirun``, the sweep directory);
+    ``capture=False`` lets the job's progress and logs through to the caller's terminal.
+    """
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    cmd = [sys.executable, "-m", "semmap.cli", "run", *(["-m"] if multirun else []), *overrides,
+           f"{key}={Path(out_dir).resolve()}"]
+    log.info("launching: %s", " ".join(cmd))
+    return subprocess.run(cmd, check=check, capture_output=capture, text=True)
 
 
 def main(argv: list[str]) -> int:

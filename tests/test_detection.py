@@ -11,6 +11,7 @@ import pytest
 
 from semmap.detection import CLASS_LIST, DetectorConfig, MaskNoiseConfig, make_detector
 from semmap.detection.base import OBJECT_CLASSES, finalise, temper
+from semmap.detection.calibration import Calibration, bundled_calibration, fit
 from semmap.detection.lift2d import Segment
 from semmap.errors import InputError
 from semmap.evaluation.omq import ClassVocabulary, score_map
@@ -129,7 +130,8 @@ def test_lift2d_takes_a_users_segmenter_by_module_and_class(twin, monkeypatch):
     module = types.ModuleType("my_segmenter")
     module.HalfImageChair = HalfImageChair
     monkeypatch.setitem(sys.modules, "my_segmenter", module)
-    result = detect(DetectorConfig(name="lift2d", mask_provider="my_segmenter:HalfImageChair"), frames[:4])
+    result = detect(DetectorConfig(name="lift2d", mask_provider="my_segmenter:HalfImageChair", labels="scores"),
+                    frames[:4])
     assert len(result) >= 1
     assert np.allclose(result.label_probs[:, CLASS_LIST.index("chair")], 0.7)
 
@@ -137,3 +139,37 @@ def test_lift2d_takes_a_users_segmenter_by_module_and_class(twin, monkeypatch):
 def test_unloadable_mask_provider_names_the_field():
     with pytest.raises(InputError, match="detector.mask_provider"):
         make_detector(DetectorConfig(name="lift2d", mask_provider="no_such_module:Segmenter"))
+
+
+def test_calibration_fit_recovers_how_support_predicts_real_objects(rng):
+    n = 4000
+    support = rng.integers(1, 60, n).astype(float)
+    truth = Calibration(bias=-2.0, w_support=1.5, w_top=0.0, temperature=1.0)
+    scores = scores_for(*rng.choice(OBJECT_CLASSES, n))
+    p_object = truth.apply(scores, support).sum(1)
+    real = rng.random(n) < p_object
+    targets = np.where(real, scores.argmax(1), -1)
+    fitted, nll_raw, nll_fitted = fit(scores, support, targets)
+    assert nll_fitted < nll_raw
+    grid = np.array([1.0, 3.0, 10.0, 40.0])
+    expected = truth.apply(scores_for(*["chair"] * 4), grid).sum(1)
+    np.testing.assert_allclose(fitted.apply(scores_for(*["chair"] * 4), grid).sum(1), expected, atol=0.05)
+
+
+def test_calibrated_rows_never_exceed_one_and_keep_the_ranking_of_classes(rng):
+    scores = rng.dirichlet(np.ones(len(OBJECT_CLASSES)), 50)
+    probs = Calibration(bias=0.5, w_support=0.3, w_top=1.0, temperature=0.7).apply(scores, rng.integers(1, 9, 50))
+    assert np.all(probs.sum(1) <= 1 + 1e-12) and np.all(probs >= 0)
+    assert np.array_equal(probs.argmax(1), scores.argmax(1))
+
+
+def test_bundled_lift2d_calibration_loads_when_committed():
+    calibration = bundled_calibration("lift2d")
+    assert calibration is None or calibration.temperature > 0
+
+
+def test_bad_calibration_file_names_the_file_and_field(tmp_path):
+    path = tmp_path / "cal.json"
+    path.write_text('{"bias": 1.0, "w_support": "x", "w_top": 0, "temperature": 1}')
+    with pytest.raises(InputError, match="cal.json"):
+        Calibration.load(path)

@@ -1,4 +1,4 @@
-"""Every notebook runs top to bottom on the package, and is committed paired and without outputs."""
+"""Every notebook runs top to bottom on the package (on small configs), and is committed paired and without outputs."""
 
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ def test_notebook_is_paired_and_stripped(path):
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("SEMMAP_NOTEBOOK_QUICK", "1")  # the notebooks run on a few small frames
     nb = jupytext.read(path)
     nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}}).execute()

@@ -24,6 +24,7 @@ OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "backgroun
 SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
 
 DETECTORS = ("none", "oracle", "lift2d", "geometric")
+LABEL_MODES = ("calibrated", "scores", "one_hot")
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,10 @@ class DetectorConfig:
     name: str = "oracle"
     #: Classes the detector may report; empty = all 30. Others are dropped (the report's VoteNet knew 5).
     classes: list[str] = field(default_factory=list)
-    #: ``calibrated``: the detector's class distribution, sharpened or softened by ``temperature``;
-    #: ``one_hot``: its top class alone at probability ``one_hot_confidence`` (the report's labels).
+    #: ``calibrated``: the detector's class scores through its fitted calibration (``semmap/data/weights/
+    #: <name>_calibration.json``, made by ``experiments/calibrate_detector.py``; mass moves to background on
+    #: doubtful objects); ``scores``: the raw scores, sharpened or softened by ``temperature``;
+    #: ``one_hot``: the top class alone at probability ``one_hot_confidence`` (the report's labels).
     labels: str = "calibrated"
     temperature: float = 1.0
     one_hot_confidence: float = 0.9
@@ -80,8 +83,8 @@ class DetectorConfig:
     def __post_init__(self) -> None:
         if self.name not in DETECTORS:
             raise ValueError(f"detector.name must be one of {DETECTORS}, got {self.name!r}")
-        if self.labels not in ("calibrated", "one_hot"):
-            raise ValueError(f"detector.labels must be calibrated or one_hot, got {self.labels!r}")
+        if self.labels not in LABEL_MODES:
+            raise ValueError(f"detector.labels must be one of {LABEL_MODES}, got {self.labels!r}")
         unknown = sorted(set(self.classes) - set(OBJECT_CLASSES))
         if unknown:
             raise ValueError(f"detector.classes has unknown classes {unknown}; known: {list(OBJECT_CLASSES)}")
@@ -105,26 +108,31 @@ class Detector:
         raise NotImplementedError
 
 
-def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray) -> ObjectMap:
+def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray,
+             support: np.ndarray | None = None, calibration=None) -> ObjectMap:
     """An ``ObjectMap`` from per-object class scores (N, 30) that sum to at most 1 per row.
 
     Applies the config's class restriction (scores of other classes are zeroed; objects left with none are
-    dropped) and label mode (``one_hot`` or ``calibrated`` with ``temperature``).
+    dropped), then its label mode: ``one_hot``, ``scores`` (tempered by ``temperature``) or ``calibrated``
+    (``calibration.apply(scores, support)``; without a calibration, as ``scores``).
     """
     scores = np.asarray(scores, float).reshape(-1, len(OBJECT_CLASSES))
+    support = np.ones(len(scores)) if support is None else np.asarray(support, float)
     if config.classes:
-        allowed = np.isin(OBJECT_CLASSES, config.classes)
-        scores = scores * allowed
+        scores = scores * np.isin(OBJECT_CLASSES, config.classes)
     keep = scores.sum(1) > 0
-    centroids, extents, scores = np.asarray(centroids)[keep], np.asarray(extents)[keep], scores[keep]
+    centroids, extents = np.asarray(centroids).reshape(-1, 3)[keep], np.asarray(extents).reshape(-1, 3)[keep]
+    scores, support = scores[keep], support[keep]
     if config.labels == "one_hot":
         probs = np.zeros_like(scores)
         probs[np.arange(len(scores)), scores.argmax(1)] = config.one_hot_confidence
+    elif config.labels == "calibrated" and calibration is not None:
+        probs = temper(calibration.apply(scores, support), config.temperature)
     else:
         probs = temper(scores, config.temperature)
     full = np.zeros((len(probs), len(CLASS_LIST)))
     full[:, :len(OBJECT_CLASSES)] = probs
-    return ObjectMap(CLASS_LIST, centroids.reshape(-1, 3), extents.reshape(-1, 3), full)
+    return ObjectMap(CLASS_LIST, centroids, extents, full)
 
 
 def temper(probs: np.ndarray, temperature: float) -> np.ndarray:

@@ -56,15 +56,17 @@ def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: Detec
     return fine, coarse
 
 
-def object_boxes(objects: list[FusedObject], config: DetectorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def object_boxes(objects: list[FusedObject], config: DetectorConfig
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Centroids, extents and class scores (the mean of their segments') of the objects worth reporting.
 
-    An object is reported with at least ``min_points`` voxels seen in at least ``min_observations`` frames.
+    An object is reported with at least ``min_points`` voxels seen in at least ``min_observations`` frames;
+    the fourth array is each reported object's support (the frames that saw it).
 
     The box spans the voxel centres' robust bounds: a surface's outermost voxel centres lie, on average, on
     the surface, so adding a voxel would overstate small objects (a 6 cm cup by a third).
     """
-    centroids, extents, scores = [], [], []
+    centroids, extents, scores, support = [], [], [], []
     for obj in objects:
         if len(obj.keys) < config.min_points or obj.observations < config.min_observations or obj.scores.sum() <= 0:
             continue
@@ -73,9 +75,10 @@ def object_boxes(objects: list[FusedObject], config: DetectorConfig) -> tuple[np
         centroids.append(centre)
         extents.append(extent)
         scores.append(obj.scores / obj.observations)
+        support.append(obj.observations)
     n = len(centroids)
     return (np.reshape(centroids, (n, 3)), np.reshape(extents, (n, 3)),
-            np.reshape(scores, (n, len(OBJECT_CLASSES))))
+            np.reshape(scores, (n, len(OBJECT_CLASSES))), np.asarray(support, float))
 
 
 def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[FusedObject]:

@@ -25,6 +25,7 @@ import numpy as np
 from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise
+from semmap.detection.calibration import bundled_calibration
 from semmap.detection.fusion import FusedObject, merge_overlapping, object_boxes, segment_keys
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
@@ -99,6 +100,7 @@ class Lift2dDetector(Detector):
     def __init__(self, config: DetectorConfig):
         super().__init__(config)
         self.provider = load_provider(config.mask_provider, config)
+        self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
         self._objects: list[FusedObject] = []
 
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
@@ -118,7 +120,10 @@ class Lift2dDetector(Detector):
                 self._objects.append(best)
             best.add(fine, coarse, segment.scores)
 
-    def detect(self, world) -> ObjectMap:
+    def candidates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fused objects worth reporting, before labels: centroids, extents, raw class scores, support."""
         self._objects = merge_overlapping(self._objects, self.config.associate_iou)
-        centroids, extents, scores = object_boxes(self._objects, self.config)
-        return finalise(self.config, centroids, extents, scores)
+        return object_boxes(self._objects, self.config)
+
+    def detect(self, world) -> ObjectMap:
+        return finalise(self.config, *self.candidates(), self.calibration)

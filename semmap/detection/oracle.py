@@ -53,5 +53,5 @@ class OracleDetector(Detector):
             obj.add(fine, coarse[:0], scores)
 
     def detect(self, world) -> ObjectMap:
-        centroids, extents, scores = object_boxes(list(self._objects.values()), self.config)
+        centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config)
         return finalise(self.config, centroids, extents, scores)

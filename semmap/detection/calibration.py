@@ -1,0 +1,95 @@
+"""Calibrated label probabilities: how much an object's class scores should be believed.
+
+A fused object's raw scores (the mean over its segments of each segment's class scores) say which class
+it is, not how likely it is to be a real object of that class: a one-frame fragment and an object seen in
+forty frames both score 1.0. OMQ charges a false positive its highest class probability and rewards a true
+positive with the probability of its true class, so over-confidence on doubtful objects costs directly.
+
+The calibration maps raw scores ``s`` (over the 30 classes) and an object's support ``n`` (frames that saw
+it) to ``p(class k) = p_object * q_k`` and ``p(background) = 1 - p_object``, with
+``q = softmax(log s / temperature)`` and ``p_object = sigmoid(bias + w_support * log n + w_top * max(q))``.
+Its four numbers are fitted by maximum likelihood (scipy's L-BFGS) on objects detected in held-out random
+rooms, each labelled as OMQ's assignment sees it: the class of the ground-truth object it is matched to, or
+background for a false positive (``experiments/calibrate_detector.py``). Temperature scaling alone (Guo et al., 2017) cannot move mass to
+background; the extra logistic term on support and top share is Platt scaling on two features.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from semmap.detection.base import temper
+from semmap.errors import InputError
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The fitted map from raw class scores and support to probabilities (see the module docstring)."""
+
+    bias: float = 0.0
+    w_support: float = 0.0
+    w_top: float = 0.0
+    temperature: float = 1.0
+
+    def apply(self, scores: np.ndarray, support: np.ndarray) -> np.ndarray:
+        """Calibrated probabilities (N, 30) whose rows sum to ``p_object`` (the rest is background)."""
+        scores = np.asarray(scores, float)
+        if not len(scores):
+            return scores.reshape(0, scores.shape[-1] if scores.ndim == 2 else 30)
+        mass = scores.sum(1, keepdims=True)
+        q = temper(scores / np.where(mass > 0, mass, 1.0), self.temperature)
+        logit = self.bias + self.w_support * np.log(np.maximum(support, 1.0)) + self.w_top * q.max(1)
+        return q * (1.0 / (1.0 + np.exp(-logit)))[:, None]
+
+    def save(self, path: str | Path, **provenance) -> None:
+        """Write the four numbers (and how they were fitted) as JSON."""
+        from semmap.io.files import atomic_write_text
+
+        atomic_write_text(path, json.dumps({**asdict(self), "provenance": provenance}, indent=2))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Calibration":
+        """Read a calibration written by ``save``; InputError naming the file and field when it is not one."""
+        try:
+            doc = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as err:
+            raise InputError(f"cannot read a calibration ({err})", path=path) from None
+        try:
+            return cls(**{k: float(doc[k]) for k in ("bias", "w_support", "w_top", "temperature")})
+        except (KeyError, TypeError, ValueError) as err:
+            raise InputError(f"missing or non-numeric calibration value ({err})", field=str(err), path=path) from None
+
+
+def bundled_calibration(detector: str) -> Calibration | None:
+    """The committed calibration of ``detector`` (``semmap/data/weights/<detector>_calibration.json``), if any."""
+    ref = resources.files("semmap").joinpath(f"data/weights/{detector}_calibration.json")
+    return Calibration.load(Path(str(ref))) if ref.is_file() else None
+
+
+def fit(scores: np.ndarray, support: np.ndarray, targets: np.ndarray) -> tuple[Calibration, float, float]:
+    """Fit a calibration to objects' raw scores, support and target class (index, or -1 for background).
+
+    Returns it with the mean negative log-likelihood per object before (raw scores as probabilities, no
+    background mass, floored at 1e-6) and after.
+    """
+    scores, support, targets = np.asarray(scores, float), np.asarray(support, float), np.asarray(targets, int)
+
+    def nll(cal: Calibration) -> float:
+        probs = cal.apply(scores, support)
+        p = np.where(targets >= 0, probs[np.arange(len(targets)), np.maximum(targets, 0)], 1.0 - probs.sum(1))
+        return float(-np.mean(np.log(np.clip(p, 1e-6, 1.0))))
+
+    def objective(x: np.ndarray) -> float:
+        return nll(Calibration(x[0], x[1], x[2], float(np.exp(x[3]))))
+
+    result = minimize(objective, np.array([2.0, 0.0, 0.0, 0.0]), method="L-BFGS-B",
+                      bounds=[(-20, 20), (-10, 10), (-20, 20), (np.log(0.05), np.log(20.0))])
+    fitted = Calibration(*map(float, result.x[:3]), temperature=float(np.exp(result.x[3])))
+    raw = Calibration(bias=20.0)  # p_object ~ 1: the raw scores taken at their word
+    return fitted, nll(raw), nll(fitted)
