@@ -24,6 +24,9 @@ record:
   image_scale: 0.5
 
 hydra:
+  callbacks:
+    progress:
+      _target_: semmap.app.SweepProgress
   run:
     dir: outputs/run/${scene.name}/${registration.method}_${detector.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

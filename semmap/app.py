@@ -28,6 +28,8 @@ if any(arg in ("-m", "--multirun") for arg in sys.argv[1:]):
 
 import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from hydra.core.utils import JobReturn  # noqa: E402
+from hydra.experimental.callback import Callback  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
@@ -80,6 +82,52 @@ def run_job(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any] | None:
             "status": "failed", "type": type(err).__name__, "error": str(err),
             "traceback": traceback.format_exc()}, indent=2))
         raise
+
+
+class SweepProgress(Callback):
+    """Progress of a sweep, logged as each job ends, and a summary when the sweep ends.
+
+    The launchers run jobs in other processes (joblib workers, Ray tasks), so progress is counted from the
+    sweep directory itself: the number of jobs (from the sweep's overrides, as Hydra's basic sweeper splits
+    them) is written there when the sweep starts, and a job is done once its folder holds ``metrics.json``
+    or ``failure.json``.
+    """
+
+    TOTAL = ".semmap_sweep.json"
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        params = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
+        try:
+            overrides = OverridesParser.create().parse_overrides([*params, *config.hydra.overrides.task])
+            total = sum(len(batch) for batch in BasicSweeper.split_arguments(overrides, None))
+        except Exception as err:  # a sweeper other than the basic one: progress without a total
+            log.debug("cannot count the sweep's jobs: %s", err)
+            total = None
+        sweep = Path(config.hydra.sweep.dir)
+        sweep.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(sweep / self.TOTAL, json.dumps({"jobs": total}))
+        log.info("sweep of %s jobs into %s", total if total is not None else "?", sweep)
+
+    def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        if HydraConfig.get().mode != RunMode.MULTIRUN:
+            return
+        log.info("sweep progress: %s", self._progress(Path(config.hydra.sweep.dir)))
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep = Path(config.hydra.sweep.dir)
+        log.info("sweep finished: %s; collect it with: semmap table %s", self._progress(sweep), sweep)
+
+    def _progress(self, sweep: Path) -> str:
+        try:
+            total = json.loads((sweep / self.TOTAL).read_text()).get("jobs")
+        except (OSError, ValueError):
+            total = None
+        ok = sum(1 for _ in sweep.glob("*/metrics.json"))
+        failed = sum(1 for p in sweep.glob("*/failure.json") if not (p.parent / "metrics.json").exists())
+        return f"{ok + failed} of {total if total is not None else '?'} jobs done ({ok} ok, {failed} failed)"
 
 
 @hydra.main(config_path=str(config_dir()), config_name="config", version_base="1.3")

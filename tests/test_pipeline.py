@@ -110,6 +110,7 @@ def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_fi
             f"hydra.sweep.dir={sweep}", "progress=false"]
     first = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr
+    assert "sweep finished: 2 of 2 jobs done (1 ok, 1 failed)" in first.stdout + first.stderr
     table = collect_runs(sweep).set_index("detector")
     assert table.loc["none", "status"] == "ok" and table.loc["lift2d", "status"] == "failed"
     assert "mask_provider" in table.loc["lift2d", "error"]
