@@ -163,9 +163,11 @@ def test_calibrated_rows_never_exceed_one_and_keep_the_ranking_of_classes(rng):
     assert np.array_equal(probs.argmax(1), scores.argmax(1))
 
 
-def test_bundled_lift2d_calibration_loads_when_committed():
+def test_bundled_lift2d_calibration_is_committed_and_lift2d_uses_it():
     calibration = bundled_calibration("lift2d")
-    assert calibration is None or calibration.temperature > 0
+    assert calibration is not None and calibration.temperature > 0
+    assert make_detector(DetectorConfig(name="lift2d")).calibration == calibration
+    assert make_detector(DetectorConfig(name="lift2d", labels="one_hot")).calibration is None
 
 
 def test_bad_calibration_file_names_the_file_and_field(tmp_path):
