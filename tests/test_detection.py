@@ -106,8 +106,9 @@ def test_lift2d_with_clean_masks_associates_without_instance_ids_close_to_the_or
 
 def test_lift2d_label_confusion_lowers_label_quality_and_missed_masks_lose_objects(twin):
     frames, _ = twin
-    clean = omq(twin, detect(DetectorConfig(name="lift2d"), frames))
-    confused = omq(twin, detect(DetectorConfig(name="lift2d", masks=MaskNoiseConfig(confusion_rate=0.5)), frames))
+    clean = omq(twin, detect(DetectorConfig(name="lift2d", labels="scores"), frames))
+    confused = omq(twin, detect(DetectorConfig(name="lift2d", labels="scores",
+                                               masks=MaskNoiseConfig(confusion_rate=0.5)), frames))
     blind = detect(DetectorConfig(name="lift2d", masks=MaskNoiseConfig(miss_rate=1.0)), frames)
     assert confused.avg_label < clean.avg_label - 0.2
     assert len(blind) == 0
