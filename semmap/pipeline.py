@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import open3d as o3d
 import pandas as pd
 from tqdm import tqdm
 
@@ -92,6 +93,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    o3d.utility.random.seed(cfg.seed)  # FGR's tuple test and RANSAC draw from Open3D's global generator
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):
