@@ -3,6 +3,7 @@
 #   semmap run -m registration=gt,icp,fgr_icp mapping.voxel_size=0.02,0.05
 #   semmap run -m +experiment=registration_variants
 defaults:
+  - pipeline_schema   # semmap.pipeline.PipelineConfig: every field typed and overridable
   - scene: miniroom_1
   - path: active
   - sensor: kinect

@@ -61,6 +61,19 @@ def to_schema(cfg: Any, schema: type[T], what: str = "config") -> T:
         raise InputError(str(err), field=what) from None
 
 
+def register_schema(name: str, schema: type) -> None:
+    """Store ``schema`` (a dataclass) in Hydra's ConfigStore as ``name``, writable, for a root config's defaults.
+
+    A root config that lists it first is typed from the start: every field of every stage exists, so a user
+    can override any of them (``detector.min_points=50``) and a wrong type fails at composition.
+    """
+    from hydra.core.config_store import ConfigStore
+
+    node = OmegaConf.structured(schema)
+    _writable(node)
+    ConfigStore.instance().store(name=name, node=node)
+
+
 def _writable(node: Any) -> None:
     OmegaConf.set_readonly(node, False)
     for key in (range(len(node)) if OmegaConf.is_list(node) else list(node.keys())):

@@ -24,6 +24,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from semmap import record
+from semmap.config import register_schema
 from semmap.detection import DetectorConfig, make_detector
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.evaluation.trajectory import trajectory_errors
@@ -79,6 +80,10 @@ class PipelineConfig:
     progress: bool = True
     #: Skip a job whose run directory holds a finished run of the same config (read by ``semmap.app``).
     resume: bool = True
+
+
+#: ``conf/config.yaml`` starts from this schema, so every field above can be overridden on the command line.
+register_schema("pipeline_schema", PipelineConfig)
 
 
 def peak_rss_mb() -> float:
