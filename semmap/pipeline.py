@@ -8,6 +8,8 @@ so its presence marks a finished run.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import logging
 import resource
@@ -80,10 +82,23 @@ class PipelineConfig:
     progress: bool = True
     #: Skip a job whose run directory holds a finished run of the same config (read by ``semmap.app``).
     resume: bool = True
+    #: Run Open3D's OpenMP loops (ICP, FGR, normals) on one thread, so the same config and seed give
+    #: byte-identical results whatever the machine's thread count; parallel reductions sum in a varying
+    #: order and differ in the last bits, which registration can amplify. ``false`` uses every thread.
+    deterministic: bool = True
 
 
 #: ``conf/config.yaml`` starts from this schema, so every field above can be overridden on the command line.
 register_schema("pipeline_schema", PipelineConfig)
+
+
+def _openmp_threads(n: int) -> None:
+    """Set the OpenMP thread count of this thread's later parallel regions (Open3D links the system libgomp)."""
+    name = ctypes.util.find_library("gomp") or "libgomp.so.1"
+    try:
+        ctypes.CDLL(name).omp_set_num_threads(n)
+    except OSError as err:
+        log.warning("cannot set OpenMP threads (%s); results may differ in the last bits between runs", err)
 
 
 def peak_rss_mb() -> float:
@@ -99,6 +114,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     o3d.utility.random.seed(cfg.seed)  # FGR's tuple test and RANSAC draw from Open3D's global generator
+    if cfg.deterministic:
+        _openmp_threads(1)
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):
