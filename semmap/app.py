@@ -75,6 +75,7 @@ def run_job(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any] | None:
             log.info("%s already holds a finished run of this config; skipping it (resume=false reruns)", out)
             return done
     (out / FAILURE).unlink(missing_ok=True)
+    log.info("job %s runs in process %d", out, os.getpid())
     try:
         return run(schema, out, extra={"config_hash": digest})
     except BaseException as err:

@@ -30,6 +30,7 @@ from semmap.config import register_schema
 from semmap.detection import DetectorConfig, make_detector
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.evaluation.trajectory import trajectory_errors
+from semmap.faults import FaultConfig, inject
 from semmap.io.benchbot import write_results
 from semmap.io.files import atomic_write_text
 from semmap.io.tum import write_tum_trajectory
@@ -73,6 +74,8 @@ class PipelineConfig:
     mapping: MappingConfig = field(default_factory=MappingConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    #: Faults injected on purpose (reliability studies); all off by default.
+    fault: FaultConfig = field(default_factory=FaultConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     #: Seeds rendering noise and odometry drift (synthetic scenes).
     seed: int = 0
@@ -119,7 +122,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):
-        source = open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None)
+        source = inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None), cfg.fault)
     registrar = make_registrar(cfg.registration)
     world = WorldMap(cfg.mapping)
     detector = make_detector(cfg.detector)
