@@ -53,13 +53,16 @@ def room_with_box(box_lo=(0.2, 0.1, 0.0), box_hi=(0.8, 0.5, 0.5), seed: int = 0)
 
 
 class FakeWorld:
-    """What a detector reads from a ``WorldMap``: ``points()`` and ``config``."""
+    """What a detector reads from a ``WorldMap``: ``points()``, ``budgeted_points()`` and ``config``."""
 
     def __init__(self, points: np.ndarray, colors: np.ndarray):
         self._points, self._colors = points, colors
         self.config = MappingConfig()
 
     def points(self):
+        return self._points, self._colors
+
+    def budgeted_points(self, seed=0):
         return self._points, self._colors
 
 

@@ -1,16 +1,17 @@
 # @package _global_
-# Map voxel size against OMQ and ATE: semmap run -m +experiment=voxel_sizes
-# The map (and the detector's per-object fusion) at 1-8 cm; registration as configured (fgr_icp).
+# Voxel sizes against OMQ and ATE: semmap run -m +experiment=voxel_sizes
+# The map's voxel (what the map-based geometric detector sees) and the registration clouds' voxel (what
+# fgr_icp aligns; the report's FGR used 8 cm), swept together.
 defaults:
   - override /hydra/launcher: joblib
-  - override /detector: lift2d
+  - override /detector: geometric
 
 hydra:
   launcher:
     n_jobs: 2
   sweeper:
     params:
-      mapping.voxel_size: 0.01,0.02,0.03,0.05,0.08
-      detector.voxel_size: 0.01,0.02
+      mapping.voxel_size: 0.01,0.02,0.03,0.05
+      registration.voxel_size: 0.02,0.03,0.05,0.08
   sweep:
     dir: outputs/multirun/voxel_sizes/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,7 +1,8 @@
 """``geometric``: objects as the clusters left over when the room's floor, ceiling and walls are removed.
 
 No learning in the segmentation; a small classifier names the clusters. ``detect(world)`` runs four steps on
-the map's points (``WorldMap.points()``: averaged 2 cm voxels, world frame, z up):
+the map's points (``WorldMap.budgeted_points()``: averaged 2 cm voxels, at most ``mapping.point_budget``
+of them, world frame, z up):
 
 1. **Structure removal** (``find_structure``). Open3D ``segment_plane`` (RANSAC) runs repeatedly on a
    deterministic subsample of at most ``PLANE_SAMPLE`` points; each plane found is refitted by least squares
@@ -492,7 +493,7 @@ class GeometricDetector(Detector):
 
     def detect(self, world) -> ObjectMap:
         start = time.perf_counter()
-        points, colors = world.points()
+        points, colors = world.budgeted_points(self.config.seed)  # mapping.point_budget caps what it sees
         seg = segment(points, colors, self.config.min_points, self.config.bound_percentile, self.config.seed)
         segmented = time.perf_counter()
         probs = self.classifier.probabilities(seg.features) if len(seg) else np.zeros((0, len(CLASSIFIER_LABELS)))
