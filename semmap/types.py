@@ -74,7 +74,7 @@ class Intrinsics:
                 raise InputError("principal point must be finite", field=name)
         for name in ("width", "height"):
             value = getattr(self, name)
-            if int(value) != value or value <= 0:
+            if not np.isfinite(value) or int(value) != value or value <= 0:  # int(inf), int(nan) raise
                 raise InputError(f"image size must be a positive integer, got {value!r}", field=name)
 
     @property

@@ -97,7 +97,10 @@ def _numbers(value: Any, where: str, length: int | None = None, what: str = "") 
             bad = next(v for v in value if not isinstance(v, numbers.Real) or isinstance(v, bool))
             got = f"a non-number {bad!r}"
         raise InputError(f"expected {want}{what}, got {got}", field=where)
-    out = [float(v) for v in value]
+    try:
+        out = [float(v) for v in value]
+    except OverflowError:  # a JSON integer too large for a float (1e400 written out in digits)
+        raise InputError("numbers must be finite (no NaN or Infinity)", field=where) from None
     if not all(np.isfinite(out)):
         raise InputError("numbers must be finite (no NaN or Infinity)", field=where)
     return out
@@ -119,6 +122,14 @@ def _box(obj: Any, where: str) -> tuple[list[float], list[float]]:
     return centroid, extent
 
 
+def _pose(value: Any, where: str) -> np.ndarray:
+    """A BenchBot ``[qw, qx, qy, qz, x, y, z]`` list as a 4x4 pose; errors name ``where``."""
+    try:
+        return pose_from_benchbot(_numbers(value, where, 7))
+    except InputError as err:
+        raise InputError(err.message, field=where) from None
+
+
 # ---------------------------------------------------------------------------------------------- readers
 
 
@@ -128,7 +139,9 @@ def parse_environment(env: Any, where: str) -> Environment:
     if not isinstance(name, str) or not name:
         raise InputError("expected a non-empty string", field=f"{where}.name")
     variant = env.get("variant", 1)
-    if isinstance(variant, bool) or not isinstance(variant, (int, str)) or not str(variant).isdigit():
+    # isascii: str.isdigit() also accepts digits such as '²' that int() rejects
+    if (isinstance(variant, bool) or not isinstance(variant, (int, str)) or not str(variant).isascii()
+            or not str(variant).isdigit()):
         raise InputError(f"expected an integer variant, got {variant!r}", field=f"{where}.variant")
     return Environment(name, int(variant), env)
 
@@ -146,6 +159,8 @@ def parse_ground_truth(data: Any, path: str | Path | None = None) -> GroundTruth
         if fmt != GROUND_TRUTH_FORMAT:
             raise InputError(f"expected '{GROUND_TRUTH_FORMAT}', got {fmt!r}", field="format.name")
         gt = _require(data, "ground_truth", "")
+        if not isinstance(gt, dict):
+            raise InputError(f"expected an object, got {type(gt).__name__}", field="ground_truth")
         if "class_list" in gt:
             class_list = _string_list(gt["class_list"], "ground_truth.class_list")
         elif "object_labels" in env.details:
@@ -176,13 +191,13 @@ def parse_ground_truth(data: Any, path: str | Path | None = None) -> GroundTruth
             isgroup.append(group)
             ids.append(str(obj.get("ID_name", f"object_{i}")))
         start = env.details.get("start_pose")
-        start_pose = pose_from_benchbot(_numbers(start, "environment.start_pose", 7)) if start is not None else None
+        start_pose = _pose(start, "environment.start_pose") if start is not None else None
         traj = env.details.get("trajectory_poses")
         trajectory = None
         if traj is not None:
             if not isinstance(traj, list):
                 raise InputError("expected a list of poses", field="environment.trajectory_poses")
-            trajectory = np.array([pose_from_benchbot(_numbers(p, f"environment.trajectory_poses[{i}]", 7))
+            trajectory = np.array([_pose(p, f"environment.trajectory_poses[{i}]")
                                    for i, p in enumerate(traj)]).reshape(-1, 4, 4)
         return GroundTruthMap(env, tuple(class_list), dict(synonyms), tuple(classes),
                               np.array(centroids).reshape(-1, 3), np.array(extents).reshape(-1, 3),
@@ -204,7 +219,9 @@ def parse_results(data: Any, path: str | Path | None = None) -> ResultsFile:
     detection is not supported), ``environment_details`` (a non-empty list, all of one environment name),
     ``results.class_list`` (non-empty strings) and ``results.objects``, each with ``label_probs``
     (len(class_list) numbers), ``centroid`` and ``extent`` (3 numbers each). Stricter than the official
-    validator: numbers must be finite, extents and probabilities non-negative.
+    validator: numbers must be finite, extents and probabilities non-negative, and no environment may be
+    listed twice (the official tool accepts a repeat and scores only the first GT, so a repeat is most
+    likely a copy-paste mistake, e.g. a scene change detection file whose second variant was not edited).
     """
     try:
         task = _require(data, "task_details", "")
@@ -219,6 +236,12 @@ def parse_results(data: Any, path: str | Path | None = None) -> ResultsFile:
         parsed = [parse_environment(e, f"environment_details[{i}]") for i, e in enumerate(envs)]
         if len({e.name for e in parsed}) > 1:
             raise InputError("all entries must name the same environment", field="environment_details")
+        first = {}
+        for i, e in enumerate(parsed):
+            if e.key in first:
+                raise InputError(f"{e.key} is listed twice (also environment_details[{first[e.key]}]); only the "
+                                 "first would be scored: list each environment once", field=f"environment_details[{i}]")
+            first[e.key] = i
         results = _require(data, "results", "")
         class_list = _string_list(_require(results, "class_list", "results"), "results.class_list")
         objects = _require(results, "objects", "results")

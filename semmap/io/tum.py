@@ -24,6 +24,11 @@ from semmap.types import Trajectory, check_rigid
 #: The column comment written at the top of every trajectory file (TUM's own files carry the same line).
 TRAJECTORY_COLUMNS = "timestamp tx ty tz qx qy qz qw"
 
+#: How far a row's quaternion norm may be from 1 before the row is rejected as not a rotation. Rounding
+#: stays well inside it: TUM's own files round to 4 decimals (fr3/cabinet: 4.6e-5 off), hand-written rows
+#: such as ``0 0 0.7 0.7`` to 2 (0.01 off, at most 0.02); a norm of 1.1 or 2 is a scaled, non-rigid rotation.
+QUATERNION_NORM_TOLERANCE = 0.05
+
 
 def read_tum_rows(path: str | Path) -> list[tuple[int, list[str]]]:
     """The data rows of a TUM text file as ``(line number, fields)``; blank lines and ``#`` comments skipped.
@@ -64,7 +69,9 @@ def parse_numbers(fields: list[str], count: int, what: str, line: int) -> list[f
 def pose_from_tum(t: np.ndarray | list[float], q: np.ndarray | list[float]) -> np.ndarray:
     """The 4x4 camera-to-world matrix of TUM translation ``t`` (x y z) and quaternion ``q`` (x y z w).
 
-    The quaternion is normalised first (TUM files round it to 4 decimals); a zero quaternion is an error.
+    The quaternion is normalised first (TUM files round it to 4 decimals); a zero quaternion, or one whose
+    norm is further from 1 than ``QUATERNION_NORM_TOLERANCE`` (far more than rounding explains: the row is
+    not a rigid transform), is an error.
     """
     t = np.asarray(t, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
@@ -75,6 +82,9 @@ def pose_from_tum(t: np.ndarray | list[float], q: np.ndarray | list[float]) -> n
         raise InputError("pose has non-finite numbers", field="pose")
     if not np.any(q):
         raise InputError("quaternion is all zeros", field="pose")
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise InputError(f"quaternion has norm {norm:.6g}, not 1: not a rotation (a scaled one?)", field="pose")
     pose = np.eye(4)
     pose[:3, :3] = Rotation.from_quat(q).as_matrix()  # scipy normalises; xyzw order
     pose[:3, 3] = t

@@ -150,14 +150,17 @@ class SequenceFolder:
             raise InputError(f"expected a 16-bit single-channel depth PNG, got {depth_raw.dtype} {depth_raw.shape}",
                              path=self.root / "depth" / name)
         size = (self.intrinsics.height, self.intrinsics.width)
-        for sub, img in (("rgb", rgb), ("depth", depth_raw)):
+        images = {"rgb": rgb, "depth": depth_raw}
+        if self.has_masks:
+            images |= {sub: read_png(self.root / sub / name) for sub in MASK_FOLDERS}
+        for sub, img in images.items():
             if img.shape[:2] != size:
                 raise InputError(f"image is {img.shape[1]}x{img.shape[0]}, intrinsics.json says "
                                  f"{size[1]}x{size[0]}", field="size", path=self.root / sub / name)
         masks = {}
         if self.has_masks:
-            masks = {"instance_ids": read_png(self.root / "instance" / name).astype(np.uint16),
-                     "class_ids": read_png(self.root / "class" / name).astype(np.uint8)}
+            masks = {"instance_ids": images["instance"].astype(np.uint16),
+                     "class_ids": images["class"].astype(np.uint8)}
         return Frame(index=index, timestamp=float(self.poses.timestamps[index]), rgb=np.ascontiguousarray(rgb),
                      depth=(depth_raw.astype(np.float32) / float(self.metadata.get("depth_scale", DEPTH_SCALE))),
                      intrinsics=self.intrinsics, pose_gt=self.poses.poses[index],
@@ -177,8 +180,11 @@ def _read_intrinsics(path: Path) -> tuple[Intrinsics, float]:
                 raise InputError("missing required key", field=key)
             if not isinstance(data[key], (int, float)) or isinstance(data[key], bool):
                 raise InputError(f"expected a number, got {data[key]!r}", field=key)
+            if isinstance(data[key], int) and abs(data[key]) > 2**53:  # float() would overflow or round it
+                raise InputError(f"number too large, got {data[key]!r}", field=key)
         scale = data.get("depth_scale", DEPTH_SCALE)
-        if not isinstance(scale, (int, float)) or scale <= 0:
+        if (not isinstance(scale, (int, float)) or isinstance(scale, bool) or abs(scale) > 2**53
+                or not np.isfinite(scale) or scale <= 0):
             raise InputError(f"expected a positive number, got {scale!r}", field="depth_scale")
         return Intrinsics(float(data["fx"]), float(data["fy"]), float(data["cx"]), float(data["cy"]),
                           data["width"], data["height"]), float(scale)
@@ -195,19 +201,31 @@ def load_sequence(root: str | Path) -> SequenceFolder:
         if not (root / required).is_file():
             raise InputError("missing required file of a sequence folder", path=root / required)
     metadata = read_json(root / "sequence.json") if (root / "sequence.json").is_file() else {}
+    if not isinstance(metadata, dict):
+        raise InputError(f"expected an object, got {type(metadata).__name__}", path=root / "sequence.json")
     intrinsics, scale = _read_intrinsics(root / "intrinsics.json")
     metadata = {**metadata, "depth_scale": scale}
     poses = read_tum_trajectory(root / "poses.txt")
     odometry = read_tum_trajectory(root / "odometry.txt") if (root / "odometry.txt").is_file() else None
     n = len(poses)
     if n == 0:
-        raise InputError("the sequence has no frames", path=root / "poses.txt")
-    if odometry is not None and len(odometry) != n:
-        raise InputError(f"{len(odometry)} rows, poses.txt has {n}", field="rows", path=root / "odometry.txt")
+        raise InputError("the sequence has no frames", field="rows", path=root / "poses.txt")
     has_masks = (root / "instance").is_dir() and (root / "class").is_dir()
     folders = ("rgb", "depth", *(MASK_FOLDERS if has_masks else ()))
+    listing = {sub: sorted(p.name for p in (root / sub).glob("*.png")) if (root / sub).is_dir() else []
+               for sub in folders}
+    # When every image folder holds the same complete run of m frames (and sequence.json agrees), a
+    # different row count is poses.txt's fault: name it rather than the image folders.
+    m = len(listing["rgb"])
+    if (m != n and m > 0 and metadata.get("n_frames", m) == m
+            and all(files == [frame_name(i) + ".png" for i in range(m)] for files in listing.values())):
+        agree = f"; sequence.json says {m} frames" if "n_frames" in metadata else ""
+        raise InputError(f"{n} rows, but {', '.join(f'{sub}/' for sub in folders)} hold {m} images each{agree}",
+                         field="rows", path=root / "poses.txt")
+    if odometry is not None and len(odometry) != n:
+        raise InputError(f"{len(odometry)} rows, poses.txt has {n}", field="rows", path=root / "odometry.txt")
     for sub in folders:
-        files = sorted(p.name for p in (root / sub).glob("*.png")) if (root / sub).is_dir() else []
+        files = listing[sub]
         expected = [frame_name(i) + ".png" for i in range(n)]
         if files != expected:
             missing = sorted(set(expected) - set(files))
