@@ -246,10 +246,10 @@ def test_omq_does_not_depend_on_the_order_of_the_proposals(data):
     # float32 sums over the GT rows in GT order, as the official code adds them: bit for bit the same
     for key in ("avg_pairwise", "avg_label", "avg_spatial"):
         assert getattr(a, key) == getattr(b, key), key
-    # the FP costs are a float64 sum in assignment order, which the permutation changes: equal to rounding
-    # (hypothesis finds last-bit differences, e.g. 2.449179296007451 against 2.4491792960074505)
+    # the FP costs are an exactly rounded sum (math.fsum), so they too are bit for bit the same (a plain
+    # float64 sum in assignment order differed in the last bit: 2.449179296007451 against 2.4491792960074505)
     for key in ("fp_cost", "omq", "avg_fp_quality"):
-        assert abs(getattr(a, key) - getattr(b, key)) <= 1e-12, key
+        assert getattr(a, key) == getattr(b, key), key
 
 
 @settings(max_examples=60, deadline=None)

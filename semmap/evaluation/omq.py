@@ -27,6 +27,8 @@ Everything is vectorised over GT x proposal pairs; the only Python loop runs ove
 
 from __future__ import annotations
 
+import math
+
 import logging
 from dataclasses import dataclass
 from functools import cached_property
@@ -186,7 +188,9 @@ def score_map(gt: GroundTruthMap, proposals: ObjectMap, vocab: ClassVocabulary |
     sum_q, sum_s, sum_l = (float(np.sum(np.where(tp_mask, table[rows, real_cols], np.float32(0)), dtype=np.float32))
                            for table in (q_f, iou_f, label_f))
     fn, fp = len(fn_gt), len(fp_list)
-    fp_cost = float(confidence[fp_list].sum()) if fp else 0.0
+    # Exactly rounded, so the cost does not depend on the proposals' order (the official float64 sum in
+    # assignment order differs from it by an ulp at most).
+    fp_cost = math.fsum(confidence[fp_list].tolist()) if fp else 0.0
     denom = tp + fn + fp_cost
     matched = {int(r): int(c) for r, c in zip(tp_rows, tp_cols)}
 
