@@ -176,3 +176,20 @@ def test_bad_calibration_file_names_the_file_and_field(tmp_path):
     path.write_text('{"bias": 1.0, "w_support": "x", "w_top": 0, "temperature": 1}')
     with pytest.raises(InputError, match="cal.json"):
         Calibration.load(path)
+
+
+def test_lift2d_on_the_real_tum_cabinet_boxes_it_from_its_yolo_detections():
+    from semmap.evaluation.omq import box_overlaps
+    from semmap.sources.tum import bundled_tum_cabinet_dir, load_cabinet_cuboid, load_tum_sequence
+
+    sequence = load_tum_sequence(bundled_tum_cabinet_dir())
+    detector = make_detector(DetectorConfig(name="lift2d", mask_provider="tum_yolo", labels="scores"))
+    for i in range(0, len(sequence), 2):
+        frame = sequence.frame(i)
+        detector.observe(frame, frame.pose_gt)
+    result = detector.detect(WorldMap())
+    centroid, extent, _ = load_cabinet_cuboid()
+    _, iou = box_overlaps(centroid[None], extent[None], result.centroids, result.extents)
+    assert len(result) >= 1 and iou.max() > 0.15  # 0.27 measured with every frame
+    classes = result.label_probs[:, :len(OBJECT_CLASSES)]
+    assert np.allclose(classes.max(1), classes.min(1)) and np.all(classes.sum(1) < 1)  # "an object, class unknown"

@@ -68,7 +68,8 @@ class DetectorConfig:
     stride: int = 2
     #: Pixels beyond this depth are not lifted, metres.
     max_depth: float = 5.0
-    #: ``lift2d``: where masks come from (``renderer`` or a ``module:Class`` path) and how they are degraded.
+    #: ``lift2d``: where masks come from (``renderer``; ``tum_yolo``, the TUM cabinet's bundled 2D boxes; or a
+    #: ``module:Class`` path) and how the renderer's are degraded.
     mask_provider: str = "renderer"
     masks: MaskNoiseConfig = field(default_factory=MaskNoiseConfig)
     #: ``lift2d``: a segment joins the object it overlaps most, by at least this fraction of the smaller

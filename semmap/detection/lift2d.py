@@ -81,10 +81,47 @@ class RendererMasks:
         return segments
 
 
+class TumYoloBoxes:
+    """Class-agnostic 2D boxes (the TUM cabinet's bundled YOLO detections) turned into masks.
+
+    A box holds its object and whatever lies behind or beside it; only the pixels whose depth lies within
+    ``BOX_DEPTH_BAND`` metres of the box's median depth are kept. YOLO's boxes carry no RVSU class (the
+    cabinet is none of the 30), so each segment's score is spread evenly over the 30 classes at the
+    detection's confidence: the boxes are measured, the labels say "an object, class unknown".
+    """
+
+    BOX_DEPTH_BAND = 0.3
+
+    def __init__(self, config: DetectorConfig):
+        from semmap.sources.tum import bundled_tum_cabinet_dir
+
+        self.root = bundled_tum_cabinet_dir()
+        self.min_score = 0.3
+
+    def __call__(self, frame: Frame) -> list[Segment]:
+        from semmap.sources.tum import load_yolo_boxes
+
+        segments = []
+        for x, y, w, h, score in load_yolo_boxes(self.root, frame.index):
+            if score < self.min_score:
+                continue
+            mask = np.zeros(frame.depth.shape, bool)
+            mask[max(int(y), 0):int(y + h), max(int(x), 0):int(x + w)] = True
+            depth = np.where(mask, frame.depth, 0.0)
+            if not (depth > 0).any():
+                continue
+            median = np.median(depth[depth > 0])
+            mask &= (depth > 0) & (np.abs(depth - median) < self.BOX_DEPTH_BAND)
+            segments.append(Segment(mask, np.full(len(OBJECT_CLASSES), score / len(OBJECT_CLASSES))))
+        return segments
+
+
 def load_provider(spec: str, config: DetectorConfig) -> MaskProvider:
-    """The mask provider named by ``spec``: ``renderer`` or ``package.module:Class``."""
+    """The mask provider named by ``spec``: ``renderer``, ``tum_yolo`` or ``package.module:Class``."""
     if spec == "renderer":
         return RendererMasks(config)
+    if spec == "tum_yolo":
+        return TumYoloBoxes(config)
     module, _, name = spec.partition(":")
     try:
         cls = getattr(importlib.import_module(module), name)
