@@ -63,10 +63,10 @@ def test_a_killed_worker_costs_only_its_job_and_a_rerun_completes_it(tmp_path):
     while time.monotonic() < deadline:
         logs = [p for p in sweep.glob("*max_frames=150*/app.log")]
         text = logs[0].read_text() if logs else ""
-        if match := re.search(r"runs in process (\d+)", text):
+        short_done = any(sweep.glob("*max_frames=4,*/metrics.json"))
+        if short_done and (match := re.search(r"runs in process (\d+)", text)):
             long_log = logs[0]
-            time.sleep(1)
-            os.kill(int(match.group(1)), signal.SIGKILL)
+            os.kill(int(match.group(1)), signal.SIGKILL)  # mid-run: the 150-frame job takes about a minute
             break
         time.sleep(0.5)
     assert long_log is not None, "the long job never started"

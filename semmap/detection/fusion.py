@@ -30,11 +30,12 @@ class FusedObject:
     scores: np.ndarray = field(default_factory=lambda: np.zeros(len(OBJECT_CLASSES)))
     observations: int = 0
 
-    def add(self, keys: np.ndarray, coarse: np.ndarray, scores: np.ndarray) -> None:
+    def add(self, keys: np.ndarray, coarse: np.ndarray, scores: np.ndarray, observations: int = 1) -> None:
+        """Fuse a segment (or, with its ``observations``, a whole other object) into this one."""
         self.keys = np.union1d(self.keys, keys)
         self.coarse = np.union1d(self.coarse, coarse)
         self.scores = self.scores + scores
-        self.observations += 1
+        self.observations += observations
 
 
 def unpack_cells(keys: np.ndarray) -> np.ndarray:
@@ -45,15 +46,19 @@ def unpack_cells(keys: np.ndarray) -> np.ndarray:
 
 
 def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: DetectorConfig,
-                 coarse_voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted unique fine and coarse voxel keys of the masked pixels lifted to the world at ``pose``."""
+                 coarse_voxel: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique fine and coarse voxel keys of the masked pixels lifted to the world at ``pose``.
+
+    ``coarse_voxel=None`` skips the coarse keys (empty) for callers that do not associate by overlap.
+    """
     points, _ = back_project(frame, pose, config.max_depth, config.stride, mask=mask)
     if not len(points):
         empty = np.zeros(0, np.int64)
         return empty, empty
     fine = np.unique(pack_cells(np.floor(points / config.voxel_size)))
-    coarse = np.unique(pack_cells(np.floor(points / coarse_voxel)))
-    return fine, coarse
+    if coarse_voxel is None:
+        return fine, fine[:0]
+    return fine, np.unique(pack_cells(np.floor(points / coarse_voxel)))
 
 
 def object_boxes(objects: list[FusedObject], config: DetectorConfig
@@ -96,10 +101,7 @@ def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[Fu
                 small = objects[j]
                 shared = np.intersect1d(big.coarse, small.coarse, assume_unique=True).size
                 if shared and shared / min(len(big.coarse), len(small.coarse)) >= min_overlap:
-                    big.keys = np.union1d(big.keys, small.keys)
-                    big.coarse = np.union1d(big.coarse, small.coarse)
-                    big.scores = big.scores + small.scores
-                    big.observations += small.observations
+                    big.add(small.keys, small.coarse, small.scores, small.observations)
                     del objects[j]
                     merged = True
     return objects

@@ -44,13 +44,13 @@ class OracleDetector(Detector):
             class_id = int(np.bincount(cls[sub]).argmax())
             if class_id == 0:
                 continue
-            fine, coarse = segment_keys(frame, pose, mask, self.config, self.config.voxel_size)
+            fine, coarse = segment_keys(frame, pose, mask, self.config, None)  # ids associate, not overlap
             if not len(fine):
                 continue
             scores = np.zeros(len(OBJECT_CLASSES))
             scores[class_id - 1] = 1.0
-            obj = self._objects.setdefault(int(instance), FusedObject(fine[:0], coarse[:0]))
-            obj.add(fine, coarse[:0], scores)
+            obj = self._objects.setdefault(int(instance), FusedObject(fine[:0], coarse))
+            obj.add(fine, coarse, scores)
 
     def detect(self, world) -> ObjectMap:
         centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config)
