@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     sweep = args.out / "twins"
     if not args.table_only:
-        launch(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}", f"scene={','.join(args.scenes)}",
+        launch(["hydra/launcher=processes", f"hydra.launcher.n_jobs={args.jobs}", f"scene={','.join(args.scenes)}",
                 f"registration={','.join(args.registrations)}", f"detector={','.join(args.detectors)}",
                 "record.enabled=false", "progress=false", *args.overrides,
                 *([f"max_frames={args.max_frames}"] if args.max_frames else [])],

@@ -35,7 +35,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from semmap.config import config_dir, to_schema  # noqa: E402
 from semmap.errors import InputError  # noqa: E402
-from semmap.io.files import atomic_write_text  # noqa: E402
+from semmap.io.files import atomic_write_text, remove_partials  # noqa: E402
 from semmap.pipeline import PipelineConfig, run  # noqa: E402
 
 log = logging.getLogger("semmap")
@@ -75,20 +75,26 @@ def run_job(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any] | None:
             log.info("%s already holds a finished run of this config; skipping it (resume=false reruns)", out)
             return done
     (out / FAILURE).unlink(missing_ok=True)
+    for leftover in remove_partials(out):
+        log.warning("removed %s, left by a run killed while writing it", leftover)
     log.info("job %s runs in process %d", out, os.getpid())
     try:
         return run(schema, out, extra={"config_hash": digest})
     except BaseException as err:
-        atomic_write_text(out / FAILURE, json.dumps({
-            "status": "failed", "type": type(err).__name__, "error": str(err),
-            "traceback": traceback.format_exc()}, indent=2))
+        record_failure(out, type(err).__name__, str(err), traceback.format_exc())
         raise
+
+
+def record_failure(out: Path, kind: str, error: str, trace: str = "") -> None:
+    """Write ``failure.json`` into the run directory ``out``: how the job failed (``semmap table`` reads it)."""
+    atomic_write_text(Path(out) / FAILURE, json.dumps(
+        {"status": "failed", "type": kind, "error": error, "traceback": trace}, indent=2))
 
 
 class SweepProgress(Callback):
     """Progress of a sweep, logged as each job ends, and a summary when the sweep ends.
 
-    The launchers run jobs in other processes (joblib workers, Ray tasks), so progress is counted from the
+    The launchers run jobs in other processes (semmap's `processes` launcher, Ray tasks), so progress is counted from the
     sweep directory itself: the number of jobs (from the sweep's overrides, as Hydra's basic sweeper splits
     them) is written there when the sweep starts, and a job is done once its folder holds ``metrics.json``
     or ``failure.json``.

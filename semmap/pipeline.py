@@ -130,11 +130,12 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
                                 recording_name=f"{cfg.scene.name} {cfg.registration.method} {cfg.detector.name}"
                                 ) if cfg.record.enabled else None
 
-    def fuse(frame, pose) -> None:
-        with clock("mapping"):
-            world.integrate(frame, pose)
-        with clock("detection"):
-            detector.observe(frame, pose)
+    def fuse(frame, pose, trusted=True) -> None:
+        if trusted:   # a guessed pose (registration lost, no odometry) would corrupt the map
+            with clock("mapping"):
+                world.integrate(frame, pose)
+            with clock("detection"):
+                detector.observe(frame, pose)
         if rec is not None:
             with clock("recording"):
                 record.log_frame(rec, frame, pose, cfg.record)
@@ -152,7 +153,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         if registrar.batch:
             kept.append(frame)
         else:
-            fuse(frame, report.pose)
+            fuse(frame, report.pose, report.trusted)
     with clock("registration"):
         poses = registrar.finish()
     for frame, pose in zip(kept, poses if registrar.batch else []):
@@ -169,8 +170,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         truth = Trajectory(np.array(stamps), np.array(gt_poses))
         write_tum_trajectory(out / cfg.output.trajectory_gt, truth, header="ground truth")
         metrics.update(trajectory_errors(estimated, truth).as_dict())
-    pd.DataFrame([{k: v for k, v in asdict(r).items() if k != "pose"} for r in registrar.reports]).to_csv(
-        out / cfg.output.registration_log, index=False)
+    atomic_write_text(out / cfg.output.registration_log, pd.DataFrame(
+        [{k: v for k, v in asdict(r).items() if k != "pose"} for r in registrar.reports]).to_csv(index=False))
 
     with clock("detection"):
         objects = detector.detect(world)
@@ -188,12 +189,14 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     if rec is not None:
         with clock("recording"):
             _log_results(rec, cfg, world, estimated, truth, objects, gt, scores)
-            rec.disconnect()
+            record.close_recording(rec, out / cfg.output.recording)
     with clock("save"):
         world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
     metrics.update({
         "frames_per_s": source.n_frames / elapsed if elapsed > 0 else 0.0,
         "registration_failures": registrar.failures,
+        "registration_jumps": registrar.jumps,
+        "frames_not_fused": 0 if registrar.batch else registrar.untrusted,
         "loop_closures": getattr(registrar, "loop_closures", 0),
         "map_voxels": world.n_voxels,
         "map_mb": world.nbytes / 2**20,
@@ -247,9 +250,10 @@ def _log_results(rec, cfg: PipelineConfig, world: WorldMap, estimated: Trajector
 
 def _log_summary(cfg: PipelineConfig, metrics: dict[str, Any], out: Path) -> None:
     stages = ", ".join(f"{k} {v:.1f} s" for k, v in metrics["seconds"].items())
-    log.info("%s / %s / %s: %d frames at %.1f frames/s; %d registration failures; ATE %s m; OMQ %s (%s objects)",
-             cfg.scene.name, cfg.registration.method, cfg.detector.name, metrics["n_frames"],
-             metrics["frames_per_s"], metrics["registration_failures"], _fmt(metrics.get("ate_rmse_m")),
+    log.info("%s / %s / %s: %d frames at %.1f frames/s; %d registration failures (%d jumps, %d frames not fused); "
+             "ATE %s m; OMQ %s (%s objects)", cfg.scene.name, cfg.registration.method, cfg.detector.name,
+             metrics["n_frames"], metrics["frames_per_s"], metrics["registration_failures"],
+             metrics["registration_jumps"], metrics["frames_not_fused"], _fmt(metrics.get("ate_rmse_m")),
              _fmt(metrics.get("omq")), metrics["n_objects"])
     log.info("time per stage: %s", stages)
     log.info("outputs in %s", out)

@@ -2,8 +2,8 @@
 
 Open the file with ``rerun DIR/recording.rrd`` (the viewer ships with ``rerun-sdk``). Nothing here spawns a
 viewer or opens a socket: ``open_recording`` returns a non-global ``RecordingStream`` whose only sink is the
-file. Call ``rec.disconnect()`` when done; it flushes and writes the file's footer (dropping the stream does
-too, later).
+file, written under a temporary name until ``close_recording`` flushes it and renames it into place (a run
+killed mid-way leaves no truncated recording).
 
 Entity tree (poses are ``T_world_camera``; the world is z up, metres)::
 
@@ -33,6 +33,7 @@ from __future__ import annotations
 import colorsys
 import io
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,7 @@ from PIL import Image as PILImage
 
 from semmap.detection.base import CLASS_LIST
 from semmap.evaluation.omq import ClassVocabulary
+from semmap.io.files import partial_path
 from semmap.types import Frame, GroundTruthMap, Intrinsics, ObjectMap, Trajectory
 
 log = logging.getLogger(__name__)
@@ -101,12 +103,19 @@ def open_recording(path: str | Path, config: RecordConfig, application_id: str =
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(application_id)
-    rec.save(path, default_blueprint=default_blueprint())
+    rec.save(partial_path(path), default_blueprint=default_blueprint())
     if recording_name:
         rec.send_recording_name(recording_name)
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, _annotation_context(), static=True)
     log.info("recording to %s (open it with: rerun %s)", path, path)
     return rec
+
+
+def close_recording(rec: rr.RecordingStream, path: str | Path) -> Path:
+    """Flush ``rec`` (opened by ``open_recording(path, ...)``) and move the complete file to ``path``."""
+    rec.disconnect()
+    os.replace(partial_path(path), path)
+    return Path(path)
 
 
 def log_frame(rec: rr.RecordingStream, frame: Frame, pose: np.ndarray, config: RecordConfig) -> None:

@@ -47,7 +47,7 @@ def run_ladder(out: str | Path, scenes: tuple[str, ...] = SCENES, overrides: tup
 
     rungs = ",".join(rungs or [name for name, _ in LADDER])
     log.info("running the Table 1 ladder (%s) on %s into %s", rungs, ", ".join(scenes), out)
-    return launch(["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}", f"scene={','.join(scenes)}",
+    return launch(["hydra/launcher=processes", f"hydra.launcher.n_jobs={jobs}", f"scene={','.join(scenes)}",
                    f"+experiment={rungs}", *overrides], out, multirun=True, check=False, capture=False)
 
 

@@ -48,7 +48,7 @@ def test_every_job_of_the_experiment_composes(name):
                     node = getattr(node, part)
                 assert str(node) == value or float(node) == float(value)
     if params:
-        assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+        assert cfg.hydra.launcher._target_.endswith("ProcessesLauncher")
 
 
 def test_the_ladder_adds_one_fix_at_a_time():

@@ -105,7 +105,7 @@ def test_lift2d_on_frames_without_masks_fails_naming_the_field(tmp_path):
 
 def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_finished(tmp_path):
     sweep = tmp_path / "sweep"
-    args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+    args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=processes", "hydra.launcher.n_jobs=2",
             "scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=none,lift2d", "record.enabled=false",
             f"hydra.sweep.dir={sweep}", "progress=false"]
     first = subprocess.run(args, capture_output=True, text=True, timeout=600)

@@ -20,6 +20,7 @@ from semmap.record import (
     read_recording,
     log_objects,
     log_trajectories,
+    close_recording,
     open_recording,
 )
 from semmap.types import Environment, Frame, GroundTruthMap, Intrinsics, ObjectMap, Trajectory
@@ -74,7 +75,9 @@ def recording(tmp_path_factory) -> dict[str, list[dict]]:
     map_points = np.random.default_rng(1).uniform(-1, 1, (200, 3))
     log_map(rec, map_points, np.full((200, 3), 0.5), CONFIG)
     log_objects(rec, predicted, gt, per_object)
-    rec.disconnect()
+    assert not path.exists(), "a recording must appear under its name only once it is complete"
+    close_recording(rec, path)
+    assert not list(path.parent.glob(".*"))
     return read_back(path)
 
 
@@ -136,7 +139,7 @@ def test_unknown_class_names_keep_their_raw_text_with_the_background_id_and_no_s
     path = tmp_path / "recording.rrd"
     rec = open_recording(path, CONFIG)
     log_objects(rec, predicted, gt, None)
-    rec.disconnect()
+    close_recording(rec, path)
     chunks = read_back(path)
     background = CLASS_LIST.index("background")
     assert column(chunks, "world/objects/ground_truth", "Boxes3D:labels") == [["stool"]]

@@ -1,7 +1,7 @@
 # @package _global_
 # The ten twins (BenchBot's develop scenes): semmap run -m +experiment=all_scenes
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
 
 hydra:
   launcher:

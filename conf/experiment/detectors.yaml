@@ -1,7 +1,7 @@
 # @package _global_
 # Every detector on ground-truth poses, then on fgr_icp: semmap run -m +experiment=detectors
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
 
 hydra:
   launcher:

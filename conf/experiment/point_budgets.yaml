@@ -2,7 +2,7 @@
 # Points handed to the map-based detector against OMQ: semmap run -m +experiment=point_budgets
 # (the report fed VoteNet 500,000 points). Ground-truth poses, so only the budget varies.
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
   - override /registration: gt
   - override /detector: geometric
 

@@ -3,7 +3,7 @@
 #   semmap run -m +experiment=registration_variants
 # fgr_seed is the report's Algorithm 1 (unguarded FGR against the growing map); gt is the ceiling.
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
   - override /detector: oracle
 
 hydra:

@@ -3,7 +3,7 @@
 # The map's voxel (what the map-based geometric detector sees) and the registration clouds' voxel (what
 # fgr_icp aligns; the report's FGR used 8 cm), swept together.
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: processes
   - override /detector: geometric
 
 hydra:

@@ -1,4 +1,9 @@
-"""File writing that never leaves a half-written artifact behind."""
+"""File writing that never leaves a half-written artifact behind.
+
+Every artifact is written under a temporary name beside its target and renamed into place when complete, so
+a process killed mid-write (SIGKILL, OOM, power) leaves the old file or none, plus a hidden temporary file
+that ``remove_partials`` clears when the next run starts in that folder.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,25 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+#: Temporary files of unfinished writes are named ``.NAME.<anything>.tmp<suffix>`` beside their target.
+PARTIAL_GLOB = ".*.tmp*"
+
+
+def partial_path(path: str | Path) -> Path:
+    """The temporary name beside ``path`` for a file that is written over a long time (a recording stream)
+    and renamed into place when complete; ``remove_partials`` recognises it."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.partial.tmp{path.suffix}")
+
+
+def remove_partials(folder: str | Path) -> list[Path]:
+    """Delete what killed writers left in ``folder`` (their temporary files, never a finished artifact)."""
+    removed = [p for p in Path(folder).glob(PARTIAL_GLOB) if p.is_file()]
+    for p in removed:
+        p.unlink(missing_ok=True)
+    return removed
 
 
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:

@@ -92,6 +92,13 @@ class StepReport:
     accepted: bool
     fallback: str | None
     seconds: float
+    #: Whether the pose is fit to fuse: registered and accepted, or the odometry's when registration failed.
+    #: A failed step without odometry keeps a constant-velocity guess, which is neither fused into the map
+    #: nor registered against, so one lost frame cannot corrupt the map.
+    trusted: bool = True
+    #: The pose moved further from the previous one than a frame normally moves (``max_jump_m`` /
+    #: ``max_jump_deg``): dropped frames, a stalled camera, a kidnapped robot.
+    jump: bool = False
 
 
 def pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -129,7 +136,7 @@ class Registrar:
         prior, prior_name = self._prior(frame)
         result = self._register(frame, prior)
         if result is None:
-            return self._record(frame, prior, 0.0, np.inf, False, prior_name, start)
+            return self._record(frame, prior, 0.0, np.inf, False, prior_name, start, prior_name == "odometry")
         pose, fitness, rmse = result
         jump_m, jump_deg = pose_difference(prior, pose)
         max_m, max_deg = self.max_jump(prior_name)
@@ -139,7 +146,7 @@ class Registrar:
             return self._record(frame, pose, fitness, rmse, ok, None, start)
         log.debug("frame %d rejected (fitness %.2f, rmse %.3f, jump %.2f m %.1f deg): %s prior", frame.index,
                   fitness, rmse, jump_m, jump_deg, prior_name)
-        return self._record(frame, prior, fitness, rmse, False, prior_name, start)
+        return self._record(frame, prior, fitness, rmse, False, prior_name, start, prior_name == "odometry")
 
     def finish(self) -> np.ndarray:
         """All poses (N, 4, 4), final (batch methods re-optimise here)."""
@@ -156,13 +163,23 @@ class Registrar:
         """Steps whose result failed the guard (or found nothing)."""
         return sum(not r.accepted for r in self.reports)
 
+    @property
+    def jumps(self) -> int:
+        """Steps whose pose moved further than a frame normally moves."""
+        return sum(r.jump for r in self.reports)
+
+    @property
+    def untrusted(self) -> int:
+        """Steps left with a guessed pose (registration failed, no odometry): not fused into the map."""
+        return sum(not r.trusted for r in self.reports)
+
     # -- for subclasses -------------------------------------------------------------------------------------
 
     def _register(self, frame: Frame, prior: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         raise NotImplementedError
 
-    def _accepted(self, frame: Frame, pose: np.ndarray) -> None:
-        """Hook: a pose for ``frame`` was decided (update local maps)."""
+    def _accepted(self, frame: Frame, pose: np.ndarray, trusted: bool) -> None:
+        """Hook: a pose for ``frame`` was decided (update local maps with it when ``trusted``)."""
 
     def _initial_pose(self, frame: Frame) -> np.ndarray:
         if self.config.anchor == "fixed":
@@ -183,13 +200,25 @@ class Registrar:
             return last @ np.linalg.inv(self.poses[-2]) @ last, "constant_velocity"
         return last.copy(), "previous"
 
-    def _record(self, frame, pose, fitness, rmse, accepted, fallback, start) -> StepReport:
+    def _record(self, frame, pose, fitness, rmse, accepted, fallback, start, trusted=True) -> StepReport:
         pose = np.asarray(pose, float)
+        jump = False
+        if self.poses:
+            moved_m, moved_deg = pose_difference(self.poses[-1], pose)
+            jump = moved_m > self.config.max_jump_m or moved_deg > self.config.max_jump_deg
+            if jump:
+                log.warning("frame %d: the camera moved %.2f m and %.0f deg since the last frame (%s), more than "
+                            "a frame normally moves (%.2f m, %.0f deg)", frame.index, moved_m, moved_deg,
+                            "registered" if accepted else f"{fallback} fallback", self.config.max_jump_m,
+                            self.config.max_jump_deg)
+        if not trusted:
+            log.debug("frame %d: registration failed and there is no odometry: its %s guess is not fused",
+                      frame.index, fallback)
         self.poses.append(pose)
         self._odom.append(None if frame.pose_odom is None else np.asarray(frame.pose_odom, float))
-        self._accepted(frame, pose)
+        self._accepted(frame, pose, trusted)
         report = StepReport(frame.index, pose, float(fitness), float(rmse), bool(accepted), fallback,
-                            time.perf_counter() - start)
+                            time.perf_counter() - start, bool(trusted), bool(jump))
         self.reports.append(report)
         return report
 

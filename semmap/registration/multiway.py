@@ -30,11 +30,11 @@ class Multiway(Icp):
         self._clouds: list[o3d.geometry.PointCloud] = []
         self.loop_closures = 0
 
-    def _accepted(self, frame, pose):
+    def _accepted(self, frame, pose, trusted):
         if self._source is None:
             self._source = frame_cloud(frame, self.config)
-        self._clouds.append(self._source)
-        super()._accepted(frame, pose)
+        self._clouds.append(self._source)   # one per frame: the pose graph has a node for each
+        super()._accepted(frame, pose, trusted)
 
     def _information(self, a: int, b: int, distance: float, transformation) -> np.ndarray:
         """The edge's information matrix from its clouds; a weak identity when a frame saw (almost) nothing."""

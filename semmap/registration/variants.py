@@ -140,9 +140,10 @@ class LocalMapRegistrar(Registrar):
     def _solve(self, source, target, prior):
         raise NotImplementedError
 
-    def _accepted(self, frame, pose):
-        source = self._source if self._source is not None else frame_cloud(frame, self.config)
-        self._recent.append(o3d.geometry.PointCloud(source).transform(pose))
+    def _accepted(self, frame, pose, trusted):
+        if trusted:
+            source = self._source if self._source is not None else frame_cloud(frame, self.config)
+            self._recent.append(o3d.geometry.PointCloud(source).transform(pose))
         self._source = None
 
 
@@ -199,7 +200,7 @@ class FgrSeed(Registrar):
         pose = fgr(source, target, voxel, self.config.fgr_distance_voxels)
         return None if pose is None else (pose, *evaluate(source, target, pose, self.config))
 
-    def _accepted(self, frame, pose):
+    def _accepted(self, frame, pose, trusted):   # unguarded: every frame is trusted
         full = self._source if self._source is not None else frame_cloud(frame, self.config,
                                                                           voxel=self.config.voxel_size / 2)
         self._map += o3d.geometry.PointCloud(full).transform(pose)   # the map grows with every frame
@@ -215,6 +216,7 @@ class RgbdOdometry(Registrar):
     def __init__(self, config: RegistrationConfig):
         super().__init__(config)
         self._previous: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
+        self._previous_pose = np.eye(4)
         self._current: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
 
     def _observe(self, frame: Frame) -> tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud]:
@@ -229,7 +231,7 @@ class RgbdOdometry(Registrar):
             return None
         k = frame.intrinsics
         intrinsic = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
-        last = self.poses[-1]
+        last = self._previous_pose
         option = o3d.pipelines.odometry.OdometryOption(depth_max=self.config.max_depth)
         # the result maps the new frame's points into the previous frame: T_previous_new
         ok, delta, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
@@ -241,6 +243,9 @@ class RgbdOdometry(Registrar):
         target = o3d.geometry.PointCloud(self._previous[1]).transform(last)
         return (pose, *evaluate(self._current[1], target, pose, self.config))
 
-    def _accepted(self, frame, pose):
-        self._previous = self._current if self._current is not None else self._observe(frame)
+    def _accepted(self, frame, pose, trusted):
+        """The next frame registers against this one, unless its pose is a guess: then the last trusted one."""
+        if trusted:
+            self._previous = self._current if self._current is not None else self._observe(frame)
+            self._previous_pose = pose
         self._current = None

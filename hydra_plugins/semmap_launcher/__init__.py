@@ -1,0 +1,1 @@
+"""semmap's Hydra launcher plugin (``hydra/launcher=processes``); see ``processes_launcher``."""
