@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from semmap.evaluation.trajectory import trajectory_errors
-from semmap.registration import METHODS, RegistrationConfig, make_registrar
+from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -51,7 +51,7 @@ def evaluate(method: str, frames, times_window: bool) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
-    parser.add_argument("--methods", nargs="*", default=list(METHODS))
+    parser.add_argument("--methods", nargs="*", default=list(ESTIMATORS))
     parser.add_argument("--skip-tum", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")

@@ -1,14 +1,22 @@
 """Every detector on the twins, scored by OMQ, with the targets of issue 5 beside the measured numbers.
 
-    python experiments/eval_detectors.py                           # 10 twins x 3 detectors x {gt, fgr_icp}
+    python experiments/eval_detectors.py                           # 10 twins x 5 detectors x {gt, fgr_icp}
     python experiments/eval_detectors.py --scenes miniroom_1 --registrations gt --max-frames 100
 
-One resumable Hydra sweep (``semmap run -m``, two jobs at a time) into --out; re-running skips finished jobs,
-failed jobs are marked. The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and
-registration, with each detector's detection time per map (``seconds.detection`` of the run: the per-frame
-work of oracle and lift2d plus the final detect). Then every detector that needs no renderer masks runs on
-the real TUM cabinet (ground-truth poses), and the IoU of its best box with the measured cabinet cuboid is
-reported (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
+Three resumable Hydra sweeps (``semmap run -m``, two jobs at a time, each job in its own process) into --out;
+re-running skips finished jobs and failed jobs are marked:
+
+- ``gt/``: every scene x every detector with ground-truth poses;
+- ``fgr_icp/SCENE/``: each scene registered once with ``fgr_icp`` (oracle detector);
+- ``fgr_icp_replayed/``: the other detectors on those very poses (``registration=replay`` of each scene's
+  ``trajectory_est.txt``), so registration runs once per scene, not once per detector, and every detector
+  sees the same map errors.
+
+The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and registration, with each
+detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and lift2d
+plus the final detect). Then every detector that needs no renderer masks (``lift2d`` on the sequence's
+bundled YOLO boxes) runs on the real TUM cabinet with ground-truth poses, and the IoU of its best box with
+the measured cabinet cuboid is reported (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
 """
 
 from __future__ import annotations
@@ -30,19 +38,29 @@ from semmap.tables import collect_runs, markdown
 
 log = logging.getLogger("eval_detectors")
 SCENES = [f"miniroom_{i}" for i in range(1, 6)] + [f"house_{i}" for i in range(1, 6)]
-#: OMQ each detector should reach (issue 5), averaged over a scene family with ground-truth poses.
-TARGETS = {"oracle": 0.8, "lift2d": 0.6, "geometric": None}
+DETECTORS = ["oracle", "lift2d", "geometric", "bev", "votenet"]
+#: OMQ each detector should reach (issue 5), averaged over a scene family with ground-truth poses; for the
+#: learned 3D detectors the target is for the better of the two.
+TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45}
 MAX_SECONDS = 2.0
-MASK_FREE = ("geometric",)
+#: How each detector runs on the real TUM cabinet, which has no renderer masks.
+TUM = {"lift2d": ["detector.mask_provider=tum_yolo"], "geometric": [], "bev": [], "votenet": []}
+QUIET = ["record.enabled=false", "progress=false"]
 
 
-def summarise(runs: pd.DataFrame) -> pd.DataFrame:
+def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
+    """Mean OMQ per scene family for each (registration, detector) in ``runs``; ``registration`` relabels."""
     rows = []
+    if runs.empty:
+        return pd.DataFrame(rows)
+    runs = runs.copy()
+    if registration is not None:
+        runs["registration"] = registration
     ok = runs[runs["status"] == "ok"].copy()
-    ok["family"] = ok["scene"].str.split("_").str[0]
-    for (registration, detector), group in runs.groupby(["registration", "detector"], sort=True):
-        done = ok[(ok["registration"] == registration) & (ok["detector"] == detector)]
-        row = {"registration": registration, "detector": detector, "jobs": len(group), "ok": len(done)}
+    ok["family"] = ok["scene"].astype(str).str.split("_").str[0]
+    for (reg, detector), group in runs.groupby(["registration", "detector"], sort=True):
+        done = ok[(ok["registration"] == reg) & (ok["detector"] == detector)]
+        row = {"registration": reg, "detector": detector, "jobs": len(group), "ok": len(done)}
         for family in ("miniroom", "house"):
             part = done[done["family"] == family]
             row[f"omq_{family}"] = float(part["omq"].mean()) if len(part) else None
@@ -59,8 +77,8 @@ def tum_iou(out: Path, detectors: list[str]) -> pd.DataFrame:
     rows = []
     for detector in detectors:
         run_dir = out / f"tum_{detector}"
-        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}", "record.enabled=false",
-                       "progress=false"], run_dir, check=False)
+        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}", *TUM[detector], *QUIET],
+                      run_dir, check=False)
         if proc.returncode:
             rows.append({"detector": detector, "status": "failed", "error": proc.stderr.strip()[-300:]})
             continue
@@ -73,36 +91,55 @@ def tum_iou(out: Path, detectors: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def sweep(overrides: list[str], out: Path, jobs: int) -> None:
+    """One resumable sweep into ``out`` (its failures are marked in the table, they never stop the script)."""
+    launch(["hydra/launcher=processes", f"hydra.launcher.n_jobs={jobs}", *QUIET, *overrides], out, multirun=True,
+           check=False, capture=False)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job (before the options)")
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_detectors"))
     parser.add_argument("--scenes", nargs="+", default=SCENES)
-    parser.add_argument("--detectors", nargs="+", default=["oracle", "lift2d", "geometric"])
-    parser.add_argument("--registrations", nargs="+", default=["gt", "fgr_icp"])
+    parser.add_argument("--detectors", nargs="+", default=DETECTORS)
+    parser.add_argument("--registrations", nargs="+", default=["gt", "fgr_icp"], choices=["gt", "fgr_icp"])
     parser.add_argument("--max-frames", type=int, default=0, help="frames per scene (0: the whole path)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--table-only", action="store_true", help="do not run, only collect and print")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    sweep = args.out / "twins"
+    out = args.out.resolve()
+    common = [f"scene={','.join(args.scenes)}", *args.overrides,
+              *([f"max_frames={args.max_frames}"] if args.max_frames else [])]
+    others = [d for d in args.detectors if d != "oracle"]
     if not args.table_only:
-        launch(["hydra/launcher=processes", f"hydra.launcher.n_jobs={args.jobs}", f"scene={','.join(args.scenes)}",
-                f"registration={','.join(args.registrations)}", f"detector={','.join(args.detectors)}",
-                "record.enabled=false", "progress=false", *args.overrides,
-                *([f"max_frames={args.max_frames}"] if args.max_frames else [])],
-               sweep, multirun=True, check=False, capture=False)
-    table = summarise(collect_runs(sweep))
-    text = ["## Twins: mean OMQ per scene family", "", markdown(table), "",
-            f"Detection time target: at most {MAX_SECONDS} s per map; "
-            f"max measured {np.nanmax(table['detect_s_max'].astype(float)):.2f} s." if len(table) else ""]
-    tum = tum_iou(args.out, [d for d in args.detectors if d in MASK_FREE]) if not args.table_only else None
+        if "gt" in args.registrations:
+            sweep(["registration=gt", f"detector={','.join(args.detectors)}", *common], out / "gt", args.jobs)
+        if "fgr_icp" in args.registrations:
+            sweep(["registration=fgr_icp", "detector=oracle", "hydra.sweep.subdir=${scene.name}", *common],
+                  out / "fgr_icp", args.jobs)
+            if others:
+                sweep(["registration=replay", f"detector={','.join(others)}",
+                       f"registration.trajectory={out}/fgr_icp/${{scene.name}}/trajectory_est.txt",
+                       "hydra.job.config.override_dirname.exclude_keys=[progress,resume,registration.trajectory]",
+                       *common], out / "fgr_icp_replayed", args.jobs)
+    parts = [summarise(collect_runs(out / "gt")) if (out / "gt").exists() else pd.DataFrame(),
+             summarise(collect_runs(out / "fgr_icp")) if (out / "fgr_icp").exists() else pd.DataFrame(),
+             summarise(collect_runs(out / "fgr_icp_replayed"), "fgr_icp")
+             if (out / "fgr_icp_replayed").exists() else pd.DataFrame()]
+    table = pd.concat([p for p in parts if len(p)], ignore_index=True) if any(len(p) for p in parts) else pd.DataFrame()
+    text = ["## Twins: mean OMQ per scene family", "", markdown(table) if len(table) else "(no runs)", ""]
+    if len(table):
+        text.append(f"Detection time target: at most {MAX_SECONDS} s per map; "
+                    f"max measured {np.nanmax(table['detect_s_max'].astype(float)):.2f} s.")
+    tum = None if args.table_only else tum_iou(out, [d for d in args.detectors if d in TUM])
     if tum is not None and len(tum):
         text += ["", "## Real TUM cabinet (ground-truth poses): best box IoU with the measured cuboid", "",
                  markdown(tum)]
     report = "\n".join(text)
-    atomic_write_text(args.out / "eval_detectors.md", report + "\n")
-    atomic_write_text(args.out / "eval_detectors.csv", table.to_csv(index=False))
+    atomic_write_text(out / "eval_detectors.md", report + "\n")
+    atomic_write_text(out / "eval_detectors.csv", table.to_csv(index=False))
     sys.stdout.write(report + "\n")
     return 0
 

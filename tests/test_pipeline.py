@@ -42,6 +42,23 @@ def test_run_on_a_twin_writes_config_metrics_trajectories_and_map(tmp_path):
     assert len(o3d.io.read_point_cloud(str(out / "map.ply")).points) > 1000
 
 
+def test_replaying_a_runs_trajectory_reproduces_its_map_and_a_short_file_names_the_missing_frame(tmp_path):
+    args = ["scene=miniroom_1", "detector=oracle", "record.enabled=false", *SMALL]
+    proc, icp = semmap_run(["registration=icp", "max_frames=8", *args], tmp_path / "icp")
+    assert proc.returncode == 0, proc.stderr
+    trajectory = icp / "trajectory_est.txt"
+    proc, replay = semmap_run(["registration=replay", f"registration.trajectory={trajectory}", "max_frames=8", *args],
+                              tmp_path / "replay")
+    assert proc.returncode == 0, proc.stderr
+    ran, replayed = (json.loads((d / "metrics.json").read_text()) for d in (icp, replay))
+    assert replayed["ate_rmse_m"] == pytest.approx(ran["ate_rmse_m"], abs=1e-9)
+    assert replayed["omq"] == pytest.approx(ran["omq"], abs=1e-9)
+    proc, _ = semmap_run(["registration=replay", f"registration.trajectory={trajectory}", "max_frames=9", *args],
+                         tmp_path / "short")
+    assert proc.returncode == 2
+    assert f"{trajectory}: timestamp: no pose" in proc.stderr and "frame 8" in proc.stderr
+
+
 def test_run_writes_a_results_file_that_semmap_eval_scores_as_the_run_did(tmp_path, capsys):
     proc, out = semmap_run(["registration=gt", "detector=oracle", "max_frames=8", *SMALL], tmp_path)
     assert proc.returncode == 0, proc.stderr

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semmap.registration import METHODS, RegistrationConfig, make_registrar
+from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -33,7 +33,7 @@ def ate(poses, frames):
     return float(np.sqrt(np.mean(np.sum((poses[:, :3, 3] - np.array([f.pose_gt[:3, 3] for f in frames])) ** 2, 1))))
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", ESTIMATORS)
 def test_every_variant_starts_at_the_known_initial_pose_and_gives_one_pose_per_frame(method, frames):
     some = frames[:4]
     registrar, poses = run(method, some)

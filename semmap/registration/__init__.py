@@ -19,8 +19,9 @@ Variants (``registration.method``):
 ``icp``            point-to-plane (or coloured) ICP against the local map from the motion prior
 ``rgbd_odometry``  Open3D's RGB-D odometry between consecutive frames from the motion prior
 ``multiway``       ``icp`` odometry, then a pose graph with loop closures between keyframes, optimised globally
+``replay``         the poses of a TUM trajectory file (another run's estimate), matched by timestamp
 """
 
-from semmap.registration.base import METHODS, RegistrationConfig, Registrar, StepReport, make_registrar
+from semmap.registration.base import ESTIMATORS, METHODS, RegistrationConfig, Registrar, StepReport, make_registrar
 
-__all__ = ["METHODS", "RegistrationConfig", "Registrar", "StepReport", "make_registrar"]
+__all__ = ["ESTIMATORS", "METHODS", "RegistrationConfig", "Registrar", "StepReport", "make_registrar"]

@@ -17,7 +17,10 @@ log = logging.getLogger(__name__)
 FIXED_CAMERA_TO_WORLD = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0],
                                   [0.0, 0.0, 0.0, 1.0]])
 
-METHODS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway")
+#: The variants that estimate poses from the frames (or take the frames' own ground truth or odometry).
+ESTIMATORS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway")
+#: Every ``registration.method``: the estimators and ``replay`` (poses from a trajectory file).
+METHODS = (*ESTIMATORS, "replay")
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,10 @@ class RegistrationConfig:
     loop_radius_m: float = 1.0
     #: ``multiway``: pose-graph edges below this fitness are not added.
     loop_min_fitness: float = 0.4
+    #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
+    #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
+    trajectory: str = ""
+    replay_max_dt_s: float = 0.005
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -77,6 +84,8 @@ class RegistrationConfig:
             raise ValueError(f"registration.icp_method must be point_to_plane or colored, got {self.icp_method!r}")
         if self.anchor not in ("initial_pose", "fixed"):
             raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
+        if self.method == "replay" and not self.trajectory:
+            raise ValueError("registration=replay needs registration.trajectory=PATH (a TUM trajectory file)")
         if self.prior not in ("odometry", "constant_velocity", "none"):
             raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")
 
@@ -229,5 +238,6 @@ def make_registrar(config: RegistrationConfig) -> Registrar:
 
     classes = {"gt": variants.GroundTruth, "dead_reckoning": variants.DeadReckoning,
                "fgr_seed": variants.FgrSeed, "fgr": variants.Fgr, "fgr_icp": variants.FgrIcp,
-               "icp": variants.Icp, "rgbd_odometry": variants.RgbdOdometry, "multiway": multiway.Multiway}
+               "icp": variants.Icp, "rgbd_odometry": variants.RgbdOdometry, "multiway": multiway.Multiway,
+               "replay": variants.Replay}
     return classes[config.method](config)

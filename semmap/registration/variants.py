@@ -5,10 +5,12 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 import open3d as o3d
 
+from semmap.errors import InputError
 from semmap.geometry import back_project
 from semmap.registration.base import RegistrationConfig, Registrar, pose_difference
 from semmap.types import Frame
@@ -101,6 +103,34 @@ class GroundTruth(Registrar):
         if frame.pose_gt is None:
             raise ValueError(f"registration=gt needs ground-truth poses; frame {frame.index} has none")
         return self._record(frame, frame.pose_gt, 1.0, 0.0, True, None, time.perf_counter())
+
+
+class Replay(Registrar):
+    """Poses from a TUM trajectory file, matched to the frames by timestamp.
+
+    Replays another run's ``trajectory_est.txt`` (or any SLAM system's output in the world frame), so that
+    detectors and mappings can be compared on the same estimated poses without registering again.
+    """
+
+    def __init__(self, config: RegistrationConfig):
+        super().__init__(config)
+        from semmap.io.tum import read_tum_trajectory
+
+        self._path = Path(config.trajectory)
+        self._trajectory = read_tum_trajectory(self._path)
+        if not len(self._trajectory.timestamps):
+            raise InputError("holds no poses", path=self._path)
+
+    def step(self, frame: Frame):
+        stamps = self._trajectory.timestamps
+        i = int(np.clip(np.searchsorted(stamps, frame.timestamp), 1, len(stamps) - 1)) if len(stamps) > 1 else 0
+        if len(stamps) > 1 and abs(stamps[i - 1] - frame.timestamp) < abs(stamps[i] - frame.timestamp):
+            i -= 1
+        if abs(stamps[i] - frame.timestamp) > self.config.replay_max_dt_s:
+            raise InputError(f"no pose within {self.config.replay_max_dt_s} s of frame {frame.index}'s timestamp "
+                             f"{float(frame.timestamp)!r} (nearest {float(stamps[i])!r})", field="timestamp",
+                             path=self._path)
+        return self._record(frame, self._trajectory.poses[i], 1.0, 0.0, True, None, time.perf_counter())
 
 
 class DeadReckoning(Registrar):
