@@ -26,10 +26,13 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
         raise ValueError(f"frame {frame.index} has no pose to back-project with")
     k = frame.intrinsics
     depth = frame.depth[::stride, ::stride]
-    valid = np.isfinite(depth) & (depth > 0) & (depth <= max_depth)
-    if mask is not None:
-        valid &= mask[::stride, ::stride]
-    v, u = np.nonzero(valid)
+    if mask is None:
+        v, u = np.nonzero(np.isfinite(depth) & (depth > 0) & (depth <= max_depth))
+    else:   # a segment's mask: test the depth of its pixels only (detectors lift many masks per frame)
+        v, u = np.nonzero(mask[::stride, ::stride])
+        d = depth[v, u]
+        valid = np.isfinite(d) & (d > 0) & (d <= max_depth)
+        v, u = v[valid], u[valid]
     z = depth[v, u].astype(np.float64)
     u, v = u * stride, v * stride
     cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)

@@ -32,10 +32,22 @@ class FusedObject:
 
     def add(self, keys: np.ndarray, coarse: np.ndarray, scores: np.ndarray, observations: int = 1) -> None:
         """Fuse a segment (or, with its ``observations``, a whole other object) into this one."""
-        self.keys = np.union1d(self.keys, keys)
-        self.coarse = np.union1d(self.coarse, coarse)
+        self.keys = union_sorted(self.keys, keys)
+        self.coarse = union_sorted(self.coarse, coarse)
         self.scores = self.scores + scores
         self.observations += observations
+
+
+def union_sorted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The sorted union of two sorted unique key arrays (a merge: ``np.union1d`` re-hashes both every time)."""
+    if not len(a) or not len(b):
+        return (b if not len(a) else a).copy()
+    merged = np.concatenate([a, b])
+    merged.sort(kind="stable")   # two sorted runs: timsort merges them in linear time
+    keep = np.empty(len(merged), bool)
+    keep[0] = True
+    np.not_equal(merged[1:], merged[:-1], out=keep[1:])
+    return merged[keep]
 
 
 def unpack_cells(keys: np.ndarray) -> np.ndarray:
@@ -58,6 +70,9 @@ def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: Detec
     fine = np.unique(pack_cells(np.floor(points / config.voxel_size)))
     if coarse_voxel is None:
         return fine, fine[:0]
+    ratio = coarse_voxel / config.voxel_size
+    if abs(ratio - round(ratio)) < 1e-9:   # nested grids: the coarse cells of the (far fewer) fine cells
+        return fine, np.unique(pack_cells(np.floor_divide(unpack_cells(fine), round(ratio))))
     return fine, np.unique(pack_cells(np.floor(points / coarse_voxel)))
 
 

@@ -60,10 +60,17 @@ class RendererMasks:
                              "use a synthetic scene, a sequence folder with instance/ and class/ masks, or set "
                              "detector.mask_provider", field="detector.mask_provider")
         noise, rng = self.noise, self.rng
+        ids, classes = frame.instance_ids, frame.class_ids
+        pad = abs(noise.erode_px) + 1   # the crop around an instance holds its eroded or dilated mask
         segments = []
-        for instance in np.unique(frame.instance_ids[frame.class_ids > 0]):
-            mask = frame.instance_ids == instance
-            class_id = int(np.bincount(frame.class_ids[mask]).argmax())
+        # each instance is cut out by its bounding box: whole-image comparisons and erosions per instance
+        # cost more than everything else lift2d does per frame
+        for instance, box in enumerate(ndimage.find_objects(ids), start=1):
+            if box is None:
+                continue
+            crop = tuple(slice(max(s.start - pad, 0), s.stop + pad) for s in box)
+            mask = ids[crop] == instance
+            class_id = int(np.bincount(classes[crop][mask]).argmax())
             if class_id == 0 or rng.random() < noise.miss_rate:
                 continue
             if noise.erode_px > 0:
@@ -77,7 +84,9 @@ class RendererMasks:
                 label = int(rng.choice([c for c in range(len(OBJECT_CLASSES)) if c != label]))
             scores = np.zeros(len(OBJECT_CLASSES))
             scores[label] = 1.0
-            segments.append(Segment(mask, scores))
+            full = np.zeros(ids.shape, bool)
+            full[crop] = mask
+            segments.append(Segment(full, scores))
         return segments
 
 
