@@ -61,6 +61,10 @@ class RegistrationConfig:
     #: ... or from an odometry prior, which is far more precise over one step (metres, degrees).
     max_jump_odometry_m: float = 0.04
     max_jump_odometry_deg: float = 5.0
+    #: A step whose pose moves further than this from the previous frame's is reported as a jump (dropped
+    #: frames, a stalled camera, a kidnapped robot); the twins' active path moves 0.5 m or turns 10 degrees.
+    jump_m: float = 1.0
+    jump_deg: float = 30.0
     #: Where the first frame is placed: ``initial_pose`` (the known start pose: the map is in the world
     #: frame) or ``fixed`` (the student report's hard-coded camera-to-world matrix, ``FIXED_CAMERA_TO_WORLD``,
     #: whatever the robot's start pose: the map is off by the start pose's error).
@@ -105,8 +109,8 @@ class StepReport:
     #: A failed step without odometry keeps a constant-velocity guess, which is neither fused into the map
     #: nor registered against, so one lost frame cannot corrupt the map.
     trusted: bool = True
-    #: The pose moved further from the previous one than a frame normally moves (``max_jump_m`` /
-    #: ``max_jump_deg``): dropped frames, a stalled camera, a kidnapped robot.
+    #: The pose moved further from the previous one than a frame normally moves (``jump_m`` / ``jump_deg``):
+    #: dropped frames, a stalled camera, a kidnapped robot.
     jump: bool = False
 
 
@@ -214,12 +218,12 @@ class Registrar:
         jump = False
         if self.poses:
             moved_m, moved_deg = pose_difference(self.poses[-1], pose)
-            jump = moved_m > self.config.max_jump_m or moved_deg > self.config.max_jump_deg
+            jump = moved_m > self.config.jump_m or moved_deg > self.config.jump_deg
             if jump:
                 log.warning("frame %d: the camera moved %.2f m and %.0f deg since the last frame (%s), more than "
                             "a frame normally moves (%.2f m, %.0f deg)", frame.index, moved_m, moved_deg,
-                            "registered" if accepted else f"{fallback} fallback", self.config.max_jump_m,
-                            self.config.max_jump_deg)
+                            "registered" if accepted else f"{fallback} fallback", self.config.jump_m,
+                            self.config.jump_deg)
         if not trusted:
             log.debug("frame %d: registration failed and there is no odometry: its %s guess is not fused",
                       frame.index, fallback)
