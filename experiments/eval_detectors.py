@@ -6,6 +6,9 @@
 Three resumable Hydra sweeps (``semmap run -m``, two jobs at a time, each job in its own process) into --out;
 re-running skips finished jobs and failed jobs are marked:
 
+- ``frames/SCENE/``: each scene rendered once into a sequence folder (``semmap scene render``, the same
+  path, sensor and seed as ``semmap run``; depth stored in millimetres), which the ``gt/`` and
+  ``fgr_icp_replayed/`` jobs read instead of rendering 300 frames again (reading is about 10x faster);
 - ``gt/``: every scene x every detector with ground-truth poses;
 - ``fgr_icp/SCENE/``: each scene registered once with ``fgr_icp`` (oracle detector);
 - ``fgr_icp_replayed/``: the other detectors on those very poses (``registration=replay`` of each scene's
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import subprocess
 import sys
 from pathlib import Path
 
@@ -46,6 +50,10 @@ MAX_SECONDS = 2.0
 #: How each detector runs on the real TUM cabinet, which has no renderer masks.
 TUM = {"lift2d": ["detector.mask_provider=tum_yolo"], "geometric": [], "bev": [], "votenet": []}
 QUIET = ["record.enabled=false", "progress=false"]
+#: Overrides that also shape the rendered frames (passed to ``semmap scene render`` too).
+FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
+#: Keys left out of job folder names (paths with slashes).
+EXCLUDE = "hydra.job.config.override_dirname.exclude_keys=[progress,resume,registration.trajectory,scene.kind,scene.root]"
 
 
 def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
@@ -91,6 +99,19 @@ def tum_iou(out: Path, detectors: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def render_frames(scenes: list[str], out: Path, overrides: list[str], max_frames: int) -> None:
+    """Render each scene once into ``out/SCENE`` (skipped when the folder is complete)."""
+    frame_overrides = [o for o in overrides if o.startswith(FRAME_KEYS)]
+    for scene in scenes:
+        folder = out / scene
+        if (folder / "sequence.json").exists():
+            continue
+        log.info("rendering %s into %s", scene, folder)
+        subprocess.run([sys.executable, "-m", "semmap.cli", "scene", "render", f"scene={scene}", f"out={folder}",
+                        *frame_overrides, *([f"path.max_frames={max_frames}"] if max_frames else []),
+                        "--no-progress"], check=True)
+
+
 def sweep(overrides: list[str], out: Path, jobs: int) -> None:
     """One resumable sweep into ``out`` (its failures are marked in the table, they never stop the script)."""
     launch(["hydra/launcher=processes", f"hydra.launcher.n_jobs={jobs}", *QUIET, *overrides], out, multirun=True,
@@ -113,16 +134,19 @@ def main(argv: list[str] | None = None) -> int:
     common = [f"scene={','.join(args.scenes)}", *args.overrides,
               *([f"max_frames={args.max_frames}"] if args.max_frames else [])]
     others = [d for d in args.detectors if d != "oracle"]
+    cached = ["scene.kind=sequence", f"scene.root={out}/frames/${{scene.name}}", EXCLUDE]
     if not args.table_only:
+        if "gt" in args.registrations or others:
+            render_frames(args.scenes, out / "frames", args.overrides, args.max_frames)
         if "gt" in args.registrations:
-            sweep(["registration=gt", f"detector={','.join(args.detectors)}", *common], out / "gt", args.jobs)
+            sweep(["registration=gt", f"detector={','.join(args.detectors)}", *cached, *common], out / "gt",
+                  args.jobs)
         if "fgr_icp" in args.registrations:
             sweep(["registration=fgr_icp", "detector=oracle", "hydra.sweep.subdir=${scene.name}", *common],
                   out / "fgr_icp", args.jobs)
             if others:
                 sweep(["registration=replay", f"detector={','.join(others)}",
-                       f"registration.trajectory={out}/fgr_icp/${{scene.name}}/trajectory_est.txt",
-                       "hydra.job.config.override_dirname.exclude_keys=[progress,resume,registration.trajectory]",
+                       f"registration.trajectory={out}/fgr_icp/${{scene.name}}/trajectory_est.txt", *cached,
                        *common], out / "fgr_icp_replayed", args.jobs)
     parts = [summarise(collect_runs(out / "gt")) if (out / "gt").exists() else pd.DataFrame(),
              summarise(collect_runs(out / "fgr_icp")) if (out / "fgr_icp").exists() else pd.DataFrame(),
