@@ -5,7 +5,8 @@
 - ``none``: an empty map (mapping-only runs);
 - ``oracle``: the renderer's instance masks fused through the estimated poses (the mapping ceiling);
 - ``lift2d``: 2D masks (the renderer's, degraded, or a user's segmenter) lifted and fused by 3D overlap;
-- ``geometric``: planes removed, clusters boxed, classified by a small classifier on shape and colour.
+- ``geometric``: planes removed, clusters boxed, classified by a small classifier on shape and colour;
+- ``bev``: a bird's-eye-view grid of height slices and colour into a small 2D CNN with CenterPoint-style heads.
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ def make_detector(config: DetectorConfig) -> Detector:
         from semmap.detection.lift2d import Lift2dDetector
 
         return Lift2dDetector(config)
+    if config.name == "bev":
+        from semmap.detection.bev import BevDetector
+
+        return BevDetector(config)
     from semmap.detection.geometric import GeometricDetector
 
     return GeometricDetector(config)

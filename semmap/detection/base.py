@@ -4,7 +4,7 @@ A detector turns the fused world map (and, for those that need them, the posed f
 ``ObjectMap``: axis-aligned world cuboids with ``label_probs`` over BenchBot's 30 classes plus background
 (spec §6.3). Detectors that work per frame (``oracle``, ``lift2d``) see every frame through ``observe`` as
 the pipeline registers it, so they keep only what they fuse, never the frames; detectors that work on the
-map alone (``geometric``, learned ones) ignore ``observe``.
+map alone (``geometric``, ``bev``) ignore ``observe``.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "backgroun
 #: The challenge classes a 10-class SUN RGB-D detector (the report's VoteNet) knows.
 SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
 
-DETECTORS = ("none", "oracle", "lift2d", "geometric")
+DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev")
 LABEL_MODES = ("calibrated", "scores", "one_hot")
 
 
@@ -56,7 +56,7 @@ class DetectorConfig:
     labels: str = "calibrated"
     temperature: float = 1.0
     one_hot_confidence: float = 0.9
-    #: Objects with fewer fused points (map voxels) than this are dropped.
+    #: Objects with fewer fused points (map voxels) than this are dropped (``oracle``, ``lift2d``, ``geometric``).
     min_points: int = 30
     #: Objects seen in fewer frames than this are dropped (``oracle``, ``lift2d``).
     min_observations: int = 3
@@ -76,7 +76,7 @@ class DetectorConfig:
     #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
     associate_iou: float = 0.3
     associate_voxel: float = 0.05
-    #: ``geometric``: path of the classifier weights (empty: the bundled ones).
+    #: ``geometric``, ``bev``: path of the weights (empty: the bundled ones).
     weights: str = ""
     #: Seeds mask degradation and any sampling.
     seed: int = 0

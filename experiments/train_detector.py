@@ -1,0 +1,338 @@
+"""Train the learned map detector ``bev`` on random rooms (never a twin layout).
+
+The rooms are the fused maps of ``experiments/train_geometric.py`` (its ``room_map``: the active path, the
+Kinect-like noisy sensor, every ``--frame-step``-th frame fused with ground-truth poses; cached as
+``<cache>/random_<seed>.npz``, rendered when missing) with their layouts' ground truth
+(``random_ground_truth``). A GT object with fewer than ``--min-gt-points`` map points inside its box was never
+seen and is left out of the targets. Three disjoint seed ranges: ``--train-seeds`` for the network,
+``--val-seeds`` to fit the calibration and pick the peak threshold, ``--held-seeds`` only to report.
+
+Every step shows the network one training room, augmented afresh: a rotation by a multiple of 90 degrees and
+flips (the boxes stay axis-aligned), an xy translation and a small z shift, a random share of the points kept
+(``--keep-min``..1, as a point budget would), colour gain and offset. Loss: CenterNet's focal loss on the
+heatmaps plus L1 on the box regression (``semmap.detection.bev.encode_targets``); AdamW with a one-cycle
+(warm-up, then cosine) schedule, one thread. After training the calibration ``p(object) = sigmoid(a logit(s) + b)``,
+``softmax(logit(h) / T)`` is fitted by maximum likelihood on the validation rooms' detections, each labelled as
+OMQ's assignment sees it (the class of its GT object, or background), and the peak threshold with the best
+mean validation OMQ is kept. The held-out rooms are then scored with OMQ as ``detect`` runs (point budget
+500,000, calibrated labels), and the weights, a note (``.md``) and the training log are written beside each
+other (default ``semmap/data/weights/bev.pt``).
+
+    python experiments/train_detector.py                          # the bundled weights (35-60 min)
+    python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.optimize import minimize
+from tqdm import tqdm
+
+from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, finalise
+from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevModel, BevNet, Detections, bundled_weights_path,
+                                  detect_objects, encode_targets, make_grid, rasterise, raw_scores)
+from semmap.evaluation.omq import score_map
+from semmap.sources.synthetic.random_scene import random_ground_truth
+from semmap.types import GroundTruthMap
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from train_geometric import parse_seeds, room_map  # noqa: E402  (experiments/ is not a package)
+
+log = logging.getLogger("train_detector")
+
+#: The pipeline's default ``mapping.point_budget``: held-out and validation maps are thinned to it, as detect is.
+POINT_BUDGET = 500_000
+#: Peak thresholds tried on the validation rooms; candidates for the calibration fit are taken at the lowest.
+THRESHOLDS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3)
+
+
+@dataclass
+class Room:
+    """A random room's fused map and the GT boxes that were seen (targets), with its whole ground truth."""
+
+    seed: int
+    points: np.ndarray
+    colors: np.ndarray
+    centroids: np.ndarray
+    extents: np.ndarray
+    class_ids: np.ndarray
+    gt: GroundTruthMap
+
+
+def load_room(seed: int, args) -> Room:
+    """Room ``seed``'s map (``room_map``: cached or rendered) and its ground truth, the unseen objects marked."""
+    points, colors, _ = room_map(seed, args.cache, args.frame_step)
+    gt = random_ground_truth(seed)
+    lo, hi = gt.centroids - gt.extents / 2 - 0.02, gt.centroids + gt.extents / 2 + 0.02
+    seen = np.array([np.count_nonzero(np.all((points >= a) & (points <= b), axis=1)) >= args.min_gt_points
+                     for a, b in zip(lo, hi)], bool).reshape(len(gt))
+    ids = np.array([OBJECT_CLASSES.index(c) for c in gt.classes], int).reshape(len(gt))
+    return Room(seed, points.astype(np.float32), np.round(colors * 255).astype(np.uint8), gt.centroids[seen],
+                gt.extents[seen], ids[seen], gt)
+
+
+def budgeted(points: np.ndarray, colors: np.ndarray, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """What ``WorldMap.budgeted_points`` hands ``detect``: at most ``POINT_BUDGET`` points, drawn by ``seed``."""
+    points, colors = points.astype(float), colors.astype(float) / 255.0
+    if len(points) <= POINT_BUDGET:
+        return points, colors
+    keep = np.sort(np.random.default_rng(seed).choice(len(points), POINT_BUDGET, replace=False))
+    return points[keep], colors[keep]
+
+
+def augment(room: Room, rng: np.random.Generator, keep_min: float):
+    """One augmented view of a room: points, colours (0..1), box centroids and extents (module docstring)."""
+    keep = rng.random(len(room.points), dtype=np.float32) < rng.uniform(keep_min, 1.0)
+    p = room.points[keep]
+    col = room.colors[keep].astype(np.float32) / 255.0
+    c, e = room.centroids.copy(), room.extents.copy()
+    for _ in range(int(rng.integers(4))):         # rotate by 90 degrees: (x, y) -> (-y, x), extents swap
+        p[:, :2] = np.column_stack([-p[:, 1], p[:, 0]])
+        c[:, :2] = np.column_stack([-c[:, 1], c[:, 0]])
+        e[:, :2] = e[:, [1, 0]]
+    for axis in (0, 1):
+        if rng.random() < 0.5:
+            p[:, axis], c[:, axis] = -p[:, axis], -c[:, axis]
+    shift = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-0.03, 0.03)].astype(np.float32)
+    p, c = p + shift, c + shift
+    gain = (rng.uniform(0.8, 1.2, 3) * rng.uniform(0.85, 1.15)).astype(np.float32)
+    col = np.clip(col * gain + rng.uniform(-0.05, 0.05, 3).astype(np.float32), 0, 1)
+    return p, col, c, e
+
+
+def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """CenterNet's penalty-reduced focal loss (alpha 2, beta 4), normalised by the number of centres."""
+    p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
+    pos = target >= 1.0
+    pos_loss = -(torch.log(p) * (1 - p) ** 2)[pos].sum()
+    neg_loss = -(torch.log(1 - p) * p ** 2 * (1 - target) ** 4)[~pos].sum()
+    return (pos_loss + neg_loss) / pos.sum().clamp(min=1)
+
+
+def train_step(net, opt, room: Room, rng, args) -> tuple[float, float]:
+    """One augmented room through the network and the optimiser: (heatmap loss, regression loss)."""
+    points, colors, centroids, extents = augment(room, rng, args.keep_min)
+    grid = make_grid(points)
+    x = torch.from_numpy(rasterise(points, colors, grid))[None]
+    heat_t, reg_t, mask = (torch.from_numpy(a)[None] for a in encode_targets(grid, centroids, extents, room.class_ids))
+    heat, reg = net(x)
+    l_heat = focal_loss(heat, heat_t)
+    l_reg = (torch.abs(reg - reg_t).sum(1) * mask).sum() / mask.sum().clamp(min=1)
+    loss = l_heat + args.reg_weight * l_reg
+    opt.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+    opt.step()
+    return l_heat.item(), l_reg.item()
+
+
+def room_detections(model: BevModel, room: Room, threshold: float) -> Detections:
+    """The detections ``detect`` would decode on a room's budgeted map at peak ``threshold``."""
+    model.threshold = threshold
+    return model.predict(*budgeted(room.points, room.colors))[0]
+
+
+def omq_of(room: Room, det: Detections, probs: np.ndarray):
+    """OMQ's scores of one room's detections with the given (N, 30) class probabilities."""
+    return score_map(room.gt, finalise(DetectorConfig(name="bev"), det.centroids, det.extents, probs))
+
+
+def omq_targets(room: Room, det: Detections) -> np.ndarray:
+    """Each detection's class as OMQ's assignment (on raw scores) sees it: its GT object's, or -1 (background)."""
+    per_object = omq_of(room, det, raw_scores(det)).per_object
+    targets = np.full(len(det), -1)
+    tp = per_object[(per_object["kind"] == "gt") & (per_object["status"] == "TP")]
+    for proposal, cls in zip(tp["proposal"], tp["gt_class"]):
+        targets[int(proposal)] = OBJECT_CLASSES.index(cls)
+    return targets
+
+
+def fit_calibration(dets: list[Detections], targets: list[np.ndarray]) -> tuple[BevCalibration, float, float]:
+    """Maximum-likelihood (a, b, T) over the detections (target class or background); with the NLL before/after."""
+    det = Detections(np.zeros((0, 3)), np.zeros((0, 3)), np.concatenate([d.score for d in dets]),
+                     np.concatenate([d.class_logits for d in dets]))
+    y = np.concatenate(targets)
+
+    def nll(cal: BevCalibration) -> float:
+        probs = cal.apply(det)
+        p = np.where(y >= 0, probs[np.arange(len(y)), np.maximum(y, 0)], 1.0 - probs.sum(1))
+        return float(-np.mean(np.log(np.clip(p, 1e-6, 1.0))))
+
+    res = minimize(lambda v: nll(BevCalibration(v[0], v[1], float(np.exp(v[2])))), np.zeros(3) + [1, 0, 0],
+                   method="L-BFGS-B", bounds=[(0.05, 10), (-10, 10), (np.log(0.05), np.log(20))])
+    fitted = BevCalibration(float(res.x[0]), float(res.x[1]), float(np.exp(res.x[2])))
+    return fitted, nll(BevCalibration()), nll(fitted)
+
+
+def evaluate(model: BevModel, rooms: list[Room], labels: str = "calibrated") -> dict:
+    """Mean OMQ and summed TP/FP/FN of ``detect`` (``detect_objects``) on the rooms, with seconds per map."""
+    omqs, tp, fp, fn, seconds = [], 0, 0, 0, []
+    config = DetectorConfig(name="bev", labels=labels)
+    for room in rooms:
+        points, colors = budgeted(room.points, room.colors)
+        start = time.perf_counter()
+        objects = detect_objects(model, config, points, colors)
+        seconds.append(time.perf_counter() - start)
+        s = score_map(room.gt, objects)
+        omqs.append(s.omq)
+        tp, fp, fn = tp + s.tp, fp + s.fp, fn + s.fn
+    return {"omq": float(np.mean(omqs)), "tp": tp, "fp": fp, "fn": fn, "s_per_map": float(np.mean(seconds)),
+            "omq_per_room": [round(float(v), 4) for v in omqs]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--detector", default="bev", choices=["bev"])
+    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1064"))
+    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1065-1074"))
+    parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
+    parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
+    parser.add_argument("--out", type=Path, default=bundled_weights_path())
+    parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame (rooms not cached)")
+    parser.add_argument("--min-gt-points", type=int, default=10)
+    parser.add_argument("--epochs", type=int, default=100, help="passes over the training rooms")
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--weight-decay", type=float, default=1e-4)
+    parser.add_argument("--reg-weight", type=float, default=1.0)
+    parser.add_argument("--keep-min", type=float, default=0.3, help="smallest share of points kept per step")
+    parser.add_argument("--eval-every", type=int, default=10, help="epochs between validation OMQs")
+    parser.add_argument("--train-seed", type=int, default=0)
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    train_s, val_s, held_s = set(args.train_seeds), set(args.val_seeds), set(args.held_seeds)
+    if train_s & (val_s | held_s) or val_s & held_s:
+        parser.error("train, validation and held-out seeds overlap")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    log_path = args.out.with_name(f"{args.out.stem}_train.log")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+                        handlers=[logging.StreamHandler(sys.stderr), logging.FileHandler(log_path, mode="w")])
+    command = " ".join(["python experiments/train_detector.py", *(argv if argv is not None else sys.argv[1:])])
+    log.info("%s", command)
+    torch.set_num_threads(1)
+    torch.manual_seed(args.train_seed)
+    rng = np.random.default_rng(args.train_seed)
+
+    start = time.perf_counter()
+    rooms = {name: [load_room(s, args) for s in tqdm(seeds, desc=f"{name} rooms", disable=args.no_progress)]
+             for name, seeds in (("train", args.train_seeds), ("val", args.val_seeds), ("held", args.held_seeds))}
+    t_data = time.perf_counter() - start
+    train = rooms["train"]
+    log.info("rooms: %s; %d seen GT objects in the training rooms (of %d); data in %.0f s",
+             {k: len(v) for k, v in rooms.items()}, sum(len(r.class_ids) for r in train),
+             sum(len(r.gt) for r in train), t_data)
+
+    net = BevNet()
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    steps = args.epochs * len(train)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, args.lr, total_steps=steps, pct_start=0.05)
+    model = BevModel(net, BevCalibration(), THRESHOLDS[1], {})
+    start = time.perf_counter()
+    history = []
+    with tqdm(total=steps, desc="train", unit="step", disable=args.no_progress) as bar:
+        for epoch in range(args.epochs):
+            net.train()
+            losses = []
+            for i in rng.permutation(len(train)):
+                losses.append(train_step(net, opt, train[i], rng, args))
+                sched.step()
+                bar.update()
+            heat, reg = np.mean(losses, axis=0)
+            row = {"epoch": epoch, "heat": round(float(heat), 4), "reg": round(float(reg), 4),
+                   "minutes": round((time.perf_counter() - start) / 60, 2)}
+            if (epoch + 1) % args.eval_every == 0 or epoch == args.epochs - 1:
+                net.eval()
+                row["val_omq_raw"] = round(evaluate(model, rooms["val"], labels="scores")["omq"], 4)
+            history.append(row)
+            log.info("epoch %d: heatmap loss %.4f, regression loss %.4f%s (%.1f min)", epoch, heat, reg,
+                     f", validation OMQ (raw scores, threshold {model.threshold}) {row['val_omq_raw']:.4f}"
+                     if "val_omq_raw" in row else "", row["minutes"])
+    t_train = time.perf_counter() - start
+    net.eval()
+
+    dets = [room_detections(model, room, THRESHOLDS[0]) for room in rooms["val"]]
+    calibration, nll_before, nll_after = fit_calibration(dets, [omq_targets(r, d) for r, d in zip(rooms["val"], dets)])
+    model.calibration = calibration
+    log.info("calibration %s: validation NLL %.4f -> %.4f over %d detections", calibration, nll_before, nll_after,
+             sum(len(d) for d in dets))
+    sweep = {}
+    for threshold in THRESHOLDS:
+        model.threshold = threshold
+        sweep[threshold] = evaluate(model, rooms["val"])["omq"]
+        log.info("validation OMQ at threshold %.2f: %.4f", threshold, sweep[threshold])
+    model.threshold = max(sweep, key=sweep.get)
+    held = evaluate(model, rooms["held"])
+    held_raw = evaluate(model, rooms["held"], labels="scores")
+    summary = {"train_rooms": len(train), "val_rooms": len(rooms["val"]), "held_rooms": len(rooms["held"]),
+               "steps": steps, "data_s": round(t_data), "train_s": round(t_train),
+               "s_per_step": round(t_train / steps, 3), "threshold": model.threshold,
+               "calibration": vars(calibration), "val_nll_raw": nll_before, "val_nll": nll_after,
+               "val_omq_by_threshold": sweep, "held": held, "held_raw_scores": held_raw}
+    log.info("summary %s", json.dumps(summary))
+    model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
+                        "epochs": args.epochs, "held_omq": held["omq"]}
+    model.save(args.out)
+    log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
+    note = args.out.with_suffix(".md")
+    note.write_text(render_note(args, command, summary, history, log_path))
+    log.info("wrote %s", note)
+    return 0
+
+
+def render_note(args, command: str, s: dict, history: list[dict], log_path: Path) -> str:
+    """The ``.md`` note written beside the weights."""
+    tr, va, he = args.train_seeds, args.val_seeds, args.held_seeds
+    cal = s["calibration"]
+    curve = "\n".join(f"| {h['epoch']} | {h['heat']:.4f} | {h['reg']:.4f} | {h.get('val_omq_raw', '')} | "
+                      f"{h['minutes']} |" for h in history if (h["epoch"] + 1) % args.eval_every == 0
+                      or h["epoch"] in (0, len(history) - 1))
+    sweep = ", ".join(f"{t}: {v:.4f}" for t, v in s["val_omq_by_threshold"].items())
+    h, hr = s["held"], s["held_raw_scores"]
+    return f"""# `{args.out.name}`: the `bev` detector's network
+
+Made by `{command}` (`experiments/train_detector.py`; data {s['data_s']} s, training {s['train_s']} s =
+{s['train_s'] / 60:.1f} min on one thread of the shared 2-core CPU, {s['s_per_step']} s a step). The log of that
+run is `{log_path.name}`.
+
+- Data: random rooms only, never the miniroom/house twins: train layout seeds {tr[0]}-{tr[-1]} ({s['train_rooms']}
+  rooms), validation seeds {va[0]}-{va[-1]} ({s['val_rooms']} rooms: calibration and threshold), held-out seeds
+  {he[0]}-{he[-1]} ({s['held_rooms']} rooms: these numbers only). Maps from `train_geometric.room_map` (active path,
+  noisy Kinect-like sensor at 320x240 lifted at stride 1, one frame in {args.frame_step} fused with ground-truth
+  poses into a 2 cm `WorldMap`, cached under `{args.cache}`). GT objects with fewer than {args.min_gt_points} map
+  points in their box are not targets.
+- Input: {len(CHANNELS)} channels on a {CELL * 100:.0f} cm grid (`semmap.detection.bev.CHANNELS`). Network:
+  `BevNet`, widths {list(BevNet().widths)}, {sum(p.numel() for p in BevNet().parameters()):,} parameters, stored in
+  float16.
+- Training: {args.epochs} epochs x {s['train_rooms']} rooms = {s['steps']} steps of one freshly augmented room
+  (rotation by k x 90 degrees, flips, xy shift up to 1 m, z shift up to 3 cm, {args.keep_min:.0%}-100% of the
+  points kept, colour gain and offset); focal loss + {args.reg_weight} x L1 regression; AdamW lr {args.lr} (one
+  cycle), weight decay {args.weight_decay}, torch and numpy seed {args.train_seed}.
+- Calibration on the validation rooms' detections (peak score >= {THRESHOLDS[0]}, labelled by OMQ's assignment):
+  a = {cal['a']:.3f}, b = {cal['b']:.3f}, T = {cal['temperature']:.3f}; NLL {s['val_nll_raw']:.3f} with the raw
+  scores -> {s['val_nll']:.3f}. Validation OMQ by peak threshold: {sweep}; kept **{s['threshold']}**.
+
+## Held-out random rooms ({s['held_rooms']}, ground-truth poses, point budget {POINT_BUDGET:,}, as `detect` runs)
+
+- calibrated labels (the default): **mean OMQ {h['omq']:.4f}**; TP {h['tp']}, FP {h['fp']}, FN {h['fn']} in all;
+  {h['s_per_map']:.2f} s per map.
+- raw scores (`detector.labels=scores`): mean OMQ {hr['omq']:.4f}; TP {hr['tp']}, FP {hr['fp']}, FN {hr['fn']}.
+- per room (calibrated): {h['omq_per_room']}
+
+## Training curve (mean losses over each epoch; validation OMQ with raw scores at peak threshold {THRESHOLDS[1]})
+
+| epoch | heatmap loss | regression loss | validation OMQ | minutes |
+|---:|---:|---:|---:|---:|
+{curve}
+"""
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
