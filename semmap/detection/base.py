@@ -4,17 +4,21 @@ A detector turns the fused world map (and, for those that need them, the posed f
 ``ObjectMap``: axis-aligned world cuboids with ``label_probs`` over BenchBot's 30 classes plus background
 (spec §6.3). Detectors that work per frame (``oracle``, ``lift2d``) see every frame through ``observe`` as
 the pipeline registers it, so they keep only what they fuse, never the frames; detectors that work on the
-map alone (``geometric``, ``bev``) ignore ``observe``.
+map alone (``geometric``, ``bev``, ``votenet``) ignore ``observe``.
 """
 
 from __future__ import annotations
 
+import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from semmap.io.benchbot import DEFAULT_CLASS_LIST
 from semmap.types import Frame, ObjectMap
+
+log = logging.getLogger(__name__)
 
 #: The classes a detector scores, background last (the order of BenchBot's ``DEFAULT_CLASS_LIST``).
 CLASS_LIST: tuple[str, ...] = DEFAULT_CLASS_LIST
@@ -23,7 +27,7 @@ OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "backgroun
 #: The challenge classes a 10-class SUN RGB-D detector (the report's VoteNet) knows.
 SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
 
-DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev")
+DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev", "votenet")
 LABEL_MODES = ("calibrated", "scores", "one_hot")
 
 
@@ -76,7 +80,7 @@ class DetectorConfig:
     #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
     associate_iou: float = 0.3
     associate_voxel: float = 0.05
-    #: ``geometric``, ``bev``: path of the weights (empty: the bundled ones).
+    #: ``geometric``, ``bev``, ``votenet``: path of the weights (empty: the bundled ones).
     weights: str = ""
     #: Seeds mask degradation and any sampling.
     seed: int = 0
@@ -106,6 +110,23 @@ class Detector:
 
     def detect(self, world) -> ObjectMap:
         """The object map of everything seen so far (``world`` is the fused ``WorldMap``)."""
+        raise NotImplementedError
+
+
+class PointMapDetector(Detector):
+    """A detector of the map's points alone: at most ``mapping.point_budget`` of them (the report's VoteNet
+    saw 500,000), drawn with the detector's seed, so every map-only detector sees the same input."""
+
+    def detect(self, world) -> ObjectMap:
+        start = time.perf_counter()
+        points, colors = world.budgeted_points(self.config.seed)
+        result = self.detect_points(points, colors)
+        log.debug("%s: %d points, %d objects in %.2f s", self.config.name, len(points), len(result),
+                  time.perf_counter() - start)
+        return result
+
+    def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
+        """The object map of world points (N, 3) and their colours (N, 3, in [0, 1])."""
         raise NotImplementedError
 
 

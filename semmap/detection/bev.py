@@ -35,7 +35,6 @@ Inference is pure PyTorch on the CPU.
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -44,7 +43,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise
+from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, PointMapDetector, finalise
 from semmap.evaluation.omq import box_overlaps
 from semmap.types import ObjectMap
 
@@ -387,16 +386,12 @@ def detect_objects(model: BevModel, config: DetectorConfig, points: np.ndarray, 
     return finalise(config, det.centroids, det.extents, scores)
 
 
-class BevDetector(Detector):
+class BevDetector(PointMapDetector):
     """Height slices and colour on a BEV grid, a U-Net-lite, CenterPoint-style heatmaps and box regression."""
 
     def __init__(self, config: DetectorConfig):
         super().__init__(config)
         self.model = BevModel.load(config.weights)
 
-    def detect(self, world) -> ObjectMap:
-        start = time.perf_counter()
-        points, colors = world.budgeted_points(self.config.seed)  # mapping.point_budget caps what it sees
-        result = detect_objects(self.model, self.config, points, colors)
-        log.debug("bev: %d points, %d objects in %.2f s", len(points), len(result), time.perf_counter() - start)
-        return result
+    def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
+        return detect_objects(self.model, self.config, points, colors)
