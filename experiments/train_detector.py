@@ -173,32 +173,63 @@ def fit_calibration(dets: list[Detections], targets: list[np.ndarray]) -> tuple[
     return fitted, nll(BevCalibration()), nll(fitted)
 
 
-def evaluate(model: BevModel, rooms: list[Room], labels: str = "calibrated") -> dict:
-    """Mean OMQ and summed TP/FP/FN of ``detect`` (``detect_objects``) on the rooms, with seconds per map."""
+def evaluate(model, rooms: list[Room], labels: str = "calibrated", detect=detect_objects) -> dict:
+    """Mean OMQ and summed TP/FP/FN of a detector's ``detect`` on the rooms, with seconds per map.
+
+    ``model`` and ``detect`` are a learned detector's model and its ``detect_objects`` (bev's by default).
+    """
     omqs, tp, fp, fn, seconds = [], 0, 0, 0, []
-    config = DetectorConfig(name="bev", labels=labels)
+    config = DetectorConfig(labels=labels)
     for room in rooms:
         points, colors = budgeted(room.points, room.colors)
         start = time.perf_counter()
-        objects = detect_objects(model, config, points, colors)
+        objects = detect(model, config, points, colors)
         seconds.append(time.perf_counter() - start)
         s = score_map(room.gt, objects)
         omqs.append(s.omq)
         tp, fp, fn = tp + s.tp, fp + s.fp, fn + s.fn
     return {"omq": float(np.mean(omqs)), "tp": tp, "fp": fp, "fn": fn, "s_per_map": float(np.mean(seconds)),
-            "omq_per_room": [round(float(v), 4) for v in omqs]}
+            "s_per_map_max": float(np.max(seconds)), "omq_per_room": [round(float(v), 4) for v in omqs]}
+
+
+def add_room_arguments(parser: argparse.ArgumentParser, out: Path) -> None:
+    """The options every learned detector's training shares: room seeds, the room cache, the weights file."""
+    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1064"))
+    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1065-1074"))
+    parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
+    parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
+    parser.add_argument("--out", type=Path, default=out)
+    parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame (rooms not cached)")
+    parser.add_argument("--min-gt-points", type=int, default=10)
+
+
+def start_run(parser: argparse.ArgumentParser, argv: list[str] | None, script: str,
+              append_log: str | None = None) -> tuple[argparse.Namespace, str, Path, np.random.Generator]:
+    """Parse the options, refuse overlapping seed sets, log to ``<out>_train.log`` beside the weights, seed
+    torch and numpy from ``--train-seed`` on one thread (the log is appended to when the boolean option
+    named ``append_log`` is set: a re-run that only re-evaluates); returns the options, the command line, the log's path
+    and the numpy generator."""
+    args = parser.parse_args(argv)
+    train_s, val_s, held_s = set(args.train_seeds), set(args.val_seeds), set(args.held_seeds)
+    if train_s & (val_s | held_s) or val_s & held_s:
+        parser.error("train, validation and held-out seeds overlap")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    log_path = args.out.with_name(f"{args.out.stem}_train.log")
+    mode = "a" if append_log and getattr(args, append_log) else "w"
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+                        handlers=[logging.StreamHandler(sys.stderr),
+                                  logging.FileHandler(log_path, mode=mode)])
+    command = " ".join([f"python experiments/{script}", *(argv if argv is not None else sys.argv[1:])])
+    log.info("%s", command)
+    torch.set_num_threads(1)
+    torch.manual_seed(args.train_seed)
+    return args, command, log_path, np.random.default_rng(args.train_seed)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--detector", default="bev", choices=["bev"])
-    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1064"))
-    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1065-1074"))
-    parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
-    parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
-    parser.add_argument("--out", type=Path, default=bundled_weights_path())
-    parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame (rooms not cached)")
-    parser.add_argument("--min-gt-points", type=int, default=10)
+    add_room_arguments(parser, bundled_weights_path())
     parser.add_argument("--epochs", type=int, default=100, help="passes over the training rooms")
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--weight-decay", type=float, default=1e-4)
@@ -207,19 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-every", type=int, default=10, help="epochs between validation OMQs")
     parser.add_argument("--train-seed", type=int, default=0)
     parser.add_argument("--no-progress", action="store_true")
-    args = parser.parse_args(argv)
-    train_s, val_s, held_s = set(args.train_seeds), set(args.val_seeds), set(args.held_seeds)
-    if train_s & (val_s | held_s) or val_s & held_s:
-        parser.error("train, validation and held-out seeds overlap")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    log_path = args.out.with_name(f"{args.out.stem}_train.log")
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-                        handlers=[logging.StreamHandler(sys.stderr), logging.FileHandler(log_path, mode="w")])
-    command = " ".join(["python experiments/train_detector.py", *(argv if argv is not None else sys.argv[1:])])
-    log.info("%s", command)
-    torch.set_num_threads(1)
-    torch.manual_seed(args.train_seed)
-    rng = np.random.default_rng(args.train_seed)
+    args, command, log_path, rng = start_run(parser, argv, "train_detector.py")
 
     start = time.perf_counter()
     rooms = {name: [load_room(s, args) for s in tqdm(seeds, desc=f"{name} rooms", disable=args.no_progress)]

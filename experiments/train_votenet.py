@@ -66,8 +66,9 @@ from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_detector import POINT_BUDGET, Room, augment, budgeted, fit_calibration, load_room, omq_of  # noqa: E402
-from train_geometric import HALF_SENSOR, parse_seeds  # noqa: E402
+from train_detector import (POINT_BUDGET, Room, add_room_arguments, augment, budgeted, evaluate,  # noqa: E402
+                            fit_calibration, load_room, omq_of, start_run)
+from train_geometric import HALF_SENSOR  # noqa: E402
 
 log = logging.getLogger("train_votenet")
 
@@ -172,22 +173,6 @@ def mean_omq(rooms: list[Room], dets: list[Detections], calibration: BevCalibrat
     return float(np.mean([omq_of(r, d, calibration.apply(d)).omq for r, d in zip(rooms, dets)]))
 
 
-def evaluate(model: VoteNetModel, rooms: list[Room], labels: str = "calibrated") -> dict:
-    """Mean OMQ and summed TP/FP/FN of ``detect`` (``detect_objects``) on the rooms, with seconds per map."""
-    omqs, tp, fp, fn, seconds = [], 0, 0, 0, []
-    config = DetectorConfig(labels=labels)
-    for room in rooms:
-        points, colors = budgeted(room.points, room.colors)
-        start = time.perf_counter()
-        objects = detect_objects(model, config, points, colors)
-        seconds.append(time.perf_counter() - start)
-        s = score_map(room.gt, objects)
-        omqs.append(s.omq)
-        tp, fp, fn = tp + s.tp, fp + s.fp, fn + s.fn
-    return {"omq": float(np.mean(omqs)), "tp": tp, "fp": fp, "fn": fn, "s_per_map": float(np.mean(seconds)),
-            "s_per_map_max": float(np.max(seconds)), "omq_per_room": [round(float(v), 4) for v in omqs]}
-
-
 def twin_omq(model: VoteNetModel, name: str, progress: bool = True) -> dict:
     """OMQ of ``detect`` on twin ``name`` (e.g. ``miniroom_1``) mapped as ``semmap run registration=gt`` maps it:
     the default active path and Kinect-like noise, every frame fused at its ground-truth pose (rendered at
@@ -231,8 +216,8 @@ def choose_labels(model: VoteNetModel, val: list[Room]) -> dict:
 def finish(model: VoteNetModel, rooms: dict[str, list[Room]], args) -> dict:
     """``choose_labels`` on the validation rooms, then OMQ on the held-out rooms and the reference twins."""
     labels = choose_labels(model, rooms["val"])
-    held = evaluate(model, rooms["held"])
-    held_raw = evaluate(model, rooms["held"], labels="scores")
+    held = evaluate(model, rooms["held"], detect=detect_objects)
+    held_raw = evaluate(model, rooms["held"], labels="scores", detect=detect_objects)
     log.info("held-out OMQ %.4f (raw scores %.4f), %.2f s per map", held["omq"], held_raw["omq"], held["s_per_map"])
     twins = [twin_omq(model, name, not args.no_progress) for name in args.twins.split(",") if name]
     for t in twins:
@@ -244,13 +229,7 @@ def finish(model: VoteNetModel, rooms: dict[str, list[Room]], args) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1064"))
-    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1065-1074"))
-    parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
-    parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
-    parser.add_argument("--out", type=Path, default=bundled_weights_path())
-    parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame (rooms not cached)")
-    parser.add_argument("--min-gt-points", type=int, default=10)
+    add_room_arguments(parser, bundled_weights_path())
     parser.add_argument("--epochs", type=int, default=36, help="passes over the training rooms (at most)")
     parser.add_argument("--minutes", type=float, default=34.0, help="training time at most (0: no limit)")
     parser.add_argument("--lr", type=float, default=2e-3)
@@ -264,20 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--recalibrate", action="store_true",
                         help="no training: redo calibration, threshold and evaluation of the weights at --out")
     parser.add_argument("--no-progress", action="store_true")
-    args = parser.parse_args(argv)
-    train_seeds, val_seeds, held_seeds = set(args.train_seeds), set(args.val_seeds), set(args.held_seeds)
-    if train_seeds & (val_seeds | held_seeds) or val_seeds & held_seeds:
-        parser.error("train, validation and held-out seeds overlap")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    log_path = args.out.with_name(f"{args.out.stem}_train.log")
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-                        handlers=[logging.StreamHandler(sys.stderr),
-                                  logging.FileHandler(log_path, mode="a" if args.recalibrate else "w")])
-    command = " ".join(["python experiments/train_votenet.py", *(argv if argv is not None else sys.argv[1:])])
-    log.info("%s", command)
-    torch.set_num_threads(1)
-    torch.manual_seed(args.train_seed)
-    rng = np.random.default_rng(args.train_seed)
+    args, command, log_path, rng = start_run(parser, argv, "train_votenet.py", append_log="recalibrate")
 
     start = time.perf_counter()
     splits = (("val", args.val_seeds), ("held", args.held_seeds)) + ((("train", args.train_seeds),)
@@ -330,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             row.update(epoch=epoch, steps=len(losses), minutes=round((time.perf_counter() - start) / 60, 2))
             if (epoch + 1) % args.eval_every == 0 or epoch == args.epochs - 1 or out_of_time:
                 net.eval()
-                row["val_omq_raw"] = round(evaluate(model, rooms["val"], labels="scores")["omq"], 4)
+                raw = evaluate(model, rooms["val"], labels="scores", detect=detect_objects)
+                row["val_omq_raw"] = round(raw["omq"], 4)
             history.append(row)
             log.info("epoch %d: loss %.4f (vote %.4f, objectness %.4f, centre %.4f, size %.4f, semantic %.4f; "
                      "%.1f positives a room)%s (%.1f min)", epoch, row["total"], row["vote"], row["objectness"],
