@@ -10,6 +10,7 @@ defaults:
   - registration: fgr_icp
   - mapping: points
   - detector: lift2d
+  - optional scene_tuning: ${scene}
   - _self_
 
 seed: 0

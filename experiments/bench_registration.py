@@ -4,7 +4,8 @@
 For the twin (active path, Kinect-like noise on, 640x480) the frames are rendered once and every variant runs
 on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, and the time per frame over
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
-keyframes. Targets from the issue are printed beside the measured values.
+keyframes. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
+composes them (``conf/scene_tuning/`` included). Targets from the issue are printed beside the measured values.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ import time
 import numpy as np
 import pandas as pd
 
+from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
+from semmap.pipeline import PipelineConfig
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -28,8 +31,14 @@ from semmap.types import Trajectory
 log = logging.getLogger("bench_registration")
 
 
-def evaluate(method: str, frames, times_window: bool) -> dict:
-    registrar = make_registrar(RegistrationConfig(method=method))
+def registration_config(scene: str, method: str) -> RegistrationConfig:
+    """The registration settings ``semmap run scene=SCENE registration=METHOD`` runs with."""
+    return compose_config("config", [f"scene={scene}", f"registration={method}"], PipelineConfig).registration
+
+
+def evaluate(config: RegistrationConfig, frames, times_window: bool) -> dict:
+    method = config.method
+    registrar = make_registrar(config)
     per_frame = []
     start = time.perf_counter()
     for f in frames:
@@ -52,25 +61,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--methods", nargs="*", default=list(ESTIMATORS))
-    parser.add_argument("--skip-tum", action="store_true")
+    parser.add_argument("--only", choices=("twin", "tum"), help="run one of the two scenes")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
-    source = open_source(SceneSpec(), PathConfig(max_frames=args.frames), seed=0)
-    log.info("rendering %d frames of the twin miniroom:1", source.n_frames)
-    frames = [source.frame(i) for i in range(source.n_frames)]
     rows = []
-    for method in args.methods:
-        log.info("twin miniroom:1: %s", method)
-        rows.append({"scene": "twin miniroom:1", **evaluate(method, frames, True)})
-    if not args.skip_tum:
+    if args.only != "tum":
+        source = open_source(SceneSpec(), PathConfig(max_frames=args.frames), seed=0)
+        log.info("rendering %d frames of the twin miniroom:1", source.n_frames)
+        frames = [source.frame(i) for i in range(source.n_frames)]
+        for method in args.methods:
+            log.info("twin miniroom:1: %s", method)
+            rows.append({"scene": "twin miniroom:1", **evaluate(registration_config("miniroom_1", method), frames, True)})
+    if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
         for method in args.methods:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
             log.info("TUM fr3/cabinet: %s", method)
-            rows.append({"scene": "TUM fr3/cabinet", **evaluate(method, tum_frames, False)})
+            rows.append({"scene": "TUM fr3/cabinet",
+                         **evaluate(registration_config("tum_fr3_cabinet", method), tum_frames, False)})
     table = pd.DataFrame(rows)
     sys.stdout.write("Registration variants (targets: twin fgr_icp ATE <= 0.03 m, multiway <= 0.02 m; TUM best <= "
                      "0.05 m; cost ratio <= 1.3 for incremental variants)\n" + markdown(table, digits=4) + "\n")
