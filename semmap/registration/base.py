@@ -33,11 +33,8 @@ class RegistrationConfig:
     voxel_size: float = 0.03
     #: ``fgr_seed`` voxel size: the report's 8e-5 in millimetre-scaled units is 8 cm.
     fgr_seed_voxel_size: float = 0.08
-    #: Pixels farther than this are not used for registration, metres. The twins' rooms are up to 5 m across:
-    #: at 3 m a frame looking across the room kept only its near clutter, and on 300 active-path frames of
-    #: miniroom:1 (one thread) icp drifted to 0.122 m ATE and multiway to 0.030 m, against 0.077 m and 0.015 m at 5 m,
-    #: where the Kinect's sigma is about 5 cm and the robust kernel still keeps the far walls.
-    max_depth: float = 5.0
+    #: Pixels farther than this are not used for registration, metres.
+    max_depth: float = 3.0
     #: Use every stride-th pixel row and column for registration clouds.
     stride: int = 2
     #: ``point_to_plane`` or ``colored`` ICP.
