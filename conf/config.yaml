@@ -10,7 +10,6 @@ defaults:
   - registration: fgr_icp
   - mapping: points
   - detector: lift2d
-  - optional scene_tuning: ${scene}
   - _self_
 
 seed: 0

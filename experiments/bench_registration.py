@@ -5,7 +5,7 @@ For the twin (active path, Kinect-like noise on, 640x480) the frames are rendere
 on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, and the time per frame over
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
 keyframes. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
-composes them (``conf/scene_tuning/`` included). Targets from the issue are printed beside the measured values.
+composes them. Targets from the issue are printed beside the measured values.
 """
 
 from __future__ import annotations

@@ -106,19 +106,6 @@ def test_run_on_the_real_tum_cabinet(tmp_path):
     assert len(o3d.io.read_triangle_mesh(str(out / "mesh.ply")).vertices) > 100
 
 
-def test_a_scene_tuning_applies_to_its_scene_only_and_a_users_override_still_wins():
-    from semmap.config import compose_config
-    from semmap.pipeline import PipelineConfig
-
-    def depth(*overrides):
-        return compose_config("config", list(overrides), PipelineConfig).registration.max_depth
-
-    assert depth("scene=tum_fr3_cabinet") == 3.0   # conf/scene_tuning/tum_fr3_cabinet.yaml
-    assert depth("scene=tum_fr3_cabinet", "registration=icp") == 3.0
-    assert depth("scene=miniroom_1") == depth("scene=house_2") == 5.0
-    assert depth("scene=tum_fr3_cabinet", "registration.max_depth=4.5") == 4.5
-
-
 def test_unknown_registration_variant_fails_naming_the_options(tmp_path):
     proc, _ = semmap_run(["registration=magic"], tmp_path)
     assert proc.returncode != 0
