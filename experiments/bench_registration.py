@@ -31,9 +31,10 @@ from semmap.types import Trajectory
 log = logging.getLogger("bench_registration")
 
 
-def registration_config(scene: str, method: str) -> RegistrationConfig:
-    """The registration settings ``semmap run scene=SCENE registration=METHOD`` runs with."""
-    return compose_config("config", [f"scene={scene}", f"registration={method}"], PipelineConfig).registration
+def registration_config(scene: str, method: str, overrides: list[str]) -> RegistrationConfig:
+    """The registration settings ``semmap run scene=SCENE registration=METHOD OVERRIDES...`` runs with."""
+    return compose_config("config", [f"scene={scene}", f"registration={method}", *overrides],
+                          PipelineConfig).registration
 
 
 def evaluate(config: RegistrationConfig, frames, times_window: bool) -> dict:
@@ -61,18 +62,25 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--methods", nargs="*", default=list(ESTIMATORS))
-    parser.add_argument("--only", choices=("twin", "tum"), help="run one of the two scenes")
+    parser.add_argument("--twins", nargs="*", default=["miniroom_1"],
+                        help="twin scenes to run (one 300-frame trajectory's ATE moves by centimetres with tiny "
+                             "numerical differences: compare variants over several)")
+    parser.add_argument("--only", choices=("twin", "tum"), help="run only the twins or only the TUM cabinet")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides for every run, e.g. registration.max_depth=5")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
     rows = []
     if args.only != "tum":
-        source = open_source(SceneSpec(), PathConfig(max_frames=args.frames), seed=0)
-        log.info("rendering %d frames of the twin miniroom:1", source.n_frames)
-        frames = [source.frame(i) for i in range(source.n_frames)]
-        for method in args.methods:
-            log.info("twin miniroom:1: %s", method)
-            rows.append({"scene": "twin miniroom:1", **evaluate(registration_config("miniroom_1", method), frames, True)})
+        for twin in args.twins:
+            scene = compose_config("config", [f"scene={twin}"], PipelineConfig).scene
+            source = open_source(scene, PathConfig(max_frames=args.frames), seed=0)
+            log.info("rendering %d frames of the twin %s", source.n_frames, twin)
+            frames = [source.frame(i) for i in range(source.n_frames)]
+            for method in args.methods:
+                log.info("twin %s: %s", twin, method)
+                rows.append({"scene": f"twin {twin}",
+                             **evaluate(registration_config(twin, method, args.overrides), frames, True)})
     if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
@@ -81,10 +89,16 @@ def main(argv: list[str] | None = None) -> int:
                 continue  # TUM has no odometry
             log.info("TUM fr3/cabinet: %s", method)
             rows.append({"scene": "TUM fr3/cabinet",
-                         **evaluate(registration_config("tum_fr3_cabinet", method), tum_frames, False)})
+                         **evaluate(registration_config("tum_fr3_cabinet", method, args.overrides), tum_frames,
+                                    False)})
     table = pd.DataFrame(rows)
-    sys.stdout.write("Registration variants (targets: twin fgr_icp ATE <= 0.03 m, multiway <= 0.02 m; TUM best <= "
-                     "0.05 m; cost ratio <= 1.3 for incremental variants)\n" + markdown(table, digits=4) + "\n")
+    twins = table[table["scene"].str.startswith("twin")] if rows else table
+    if len(args.twins) > 1 and len(twins):
+        mean = twins.groupby("method", sort=False).mean(numeric_only=True).reset_index()
+        table = pd.concat([table, mean.assign(scene=f"mean of {len(args.twins)} twins")], ignore_index=True)
+    sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: twin fgr_icp ATE <= 0.03 m, "
+                     "multiway <= 0.02 m; TUM best <= 0.05 m; cost ratio <= 1.3 for incremental variants)\n"
+                     + markdown(table, digits=4) + "\n")
     return 0
 
 

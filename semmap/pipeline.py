@@ -37,6 +37,7 @@ from semmap.io.tum import write_tum_trajectory
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.record import RecordConfig
 from semmap.registration import RegistrationConfig, make_registrar
+from semmap.registration.base import pose_difference
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -170,8 +171,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         truth = Trajectory(np.array(stamps), np.array(gt_poses))
         write_tum_trajectory(out / cfg.output.trajectory_gt, truth, header="ground truth")
         metrics.update(trajectory_errors(estimated, truth).as_dict())
-    atomic_write_text(out / cfg.output.registration_log, pd.DataFrame(
-        [{k: v for k, v in asdict(r).items() if k != "pose"} for r in registrar.reports]).to_csv(index=False))
+    atomic_write_text(out / cfg.output.registration_log,
+                      registration_log(registrar.reports, poses, truth).to_csv(index=False))
 
     with clock("detection"):
         objects = detector.detect(world)
@@ -207,6 +208,22 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     atomic_write_text(out / cfg.output.metrics, json.dumps(metrics, indent=2))
     _log_summary(cfg, metrics, out)
     return metrics
+
+
+def registration_log(reports, poses: np.ndarray, truth: Trajectory | None) -> pd.DataFrame:
+    """One row per frame: the step's report and, with ground truth, the final pose's error and the step's own.
+
+    ``error_m``/``error_deg`` (the final pose against ground truth, anchored as the ATE is) show where drift
+    entered the trajectory; ``step_error_m``/``step_error_deg`` (this frame's motion against the true motion
+    since the previous frame) show which steps put it there.
+    """
+    table = pd.DataFrame([{k: v for k, v in asdict(r).items() if k != "pose"} for r in reports])
+    if truth is not None and len(poses) == len(table):
+        table[["error_m", "error_deg"]] = [pose_difference(t, p) for t, p in zip(truth.poses, poses)]
+        steps = [(0.0, 0.0)] + [pose_difference(np.linalg.inv(truth.poses[i - 1]) @ truth.poses[i],
+                                                np.linalg.inv(poses[i - 1]) @ poses[i]) for i in range(1, len(poses))]
+        table[["step_error_m", "step_error_deg"]] = steps
+    return table
 
 
 def _stopwatch(times: dict[str, float]) -> Callable[[str], AbstractContextManager[None]]:

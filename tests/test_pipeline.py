@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import open3d as o3d
 import pandas as pd
 import pytest
@@ -40,6 +41,25 @@ def test_run_on_a_twin_writes_config_metrics_trajectories_and_map(tmp_path):
     assert len(read_tum_trajectory(out / "trajectory_est.txt")) == 6
     assert len(read_tum_trajectory(out / "trajectory_gt.txt")) == 6
     assert len(o3d.io.read_point_cloud(str(out / "map.ply")).points) > 1000
+    steps = pd.read_csv(out / "registration.csv")
+    assert len(steps) == 6 and steps["error_m"].iloc[0] == pytest.approx(0.0, abs=1e-9)
+    assert (steps["error_m"] ** 2).mean() ** 0.5 == pytest.approx(metrics["ate_rmse_m"], rel=1e-6)
+
+
+def test_the_registration_log_shows_the_frame_where_drift_entered_and_the_step_that_caused_it():
+    from semmap.pipeline import registration_log
+    from semmap.registration.base import StepReport
+    from semmap.types import Trajectory
+
+    truth = np.repeat(np.eye(4)[None], 5, axis=0)
+    truth[:, 0, 3] = np.arange(5) * 0.5   # the camera drives 0.5 m a frame
+    estimated = truth.copy()
+    estimated[2:, 1, 3] += 0.1            # frame 2's step went 10 cm sideways; the later steps are exact
+    reports = [StepReport(i, estimated[i], 1.0, 0.0, True, None, 0.0) for i in range(5)]
+    table = registration_log(reports, estimated, Trajectory(np.arange(5.0), truth))
+    assert table["error_m"].round(9).tolist() == [0.0, 0.0, 0.1, 0.1, 0.1]
+    assert table["step_error_m"].round(9).tolist() == [0.0, 0.0, 0.1, 0.0, 0.0]
+    assert "error_m" not in registration_log(reports, estimated, None)
 
 
 def test_replaying_a_runs_trajectory_reproduces_its_map_and_a_short_file_names_the_missing_frame(tmp_path):
