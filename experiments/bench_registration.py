@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="twin scenes to run (one 300-frame trajectory's ATE moves by centimetres with tiny "
                              "numerical differences: compare variants over several)")
     parser.add_argument("--only", choices=("twin", "tum"), help="run only the twins or only the TUM cabinet")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides for every run, e.g. registration.max_depth=5")
+    parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
