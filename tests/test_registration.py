@@ -77,6 +77,29 @@ def test_a_wild_result_is_rejected_by_the_jump_guard(frames, monkeypatch):
     assert not report.accepted and np.linalg.norm(report.pose[:3, 3] - frames[1].pose_gt[:3, 3]) < 0.1
 
 
+def test_fgr_icp_best_keeps_the_better_fit_of_icp_from_fgr_and_from_the_prior(frames, monkeypatch):
+    from types import SimpleNamespace
+
+    from semmap.registration import variants
+
+    shift = np.eye(4)
+    shift[:3, 3] = [0.03, 0.0, 0.0]   # FGR lands 3 cm off: inside every jump bound, so it seeds ICP
+    monkeypatch.setattr(variants, "fgr", lambda source, target, voxel, distance: target_pose[0] @ shift)
+    # ICP stays where it starts; from FGR's pose it fits worse than from the prior
+    monkeypatch.setattr(variants, "icp", lambda source, target, init, config: SimpleNamespace(
+        transformation=init, fitness=0.5 if np.allclose(init, target_pose[0] @ shift) else 0.9, inlier_rmse=0.01))
+    poses = {}
+    for init in ("fgr", "best"):
+        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr_icp_init=init))
+        registrar.step(frames[0])
+        target_pose = [registrar._prior(frames[1])[0]]
+        report = registrar.step(frames[1])
+        poses[init] = (report.pose, report.fitness)
+    np.testing.assert_allclose(poses["fgr"][0], target_pose[0] @ shift)
+    np.testing.assert_allclose(poses["best"][0], target_pose[0])
+    assert poses["fgr"][1] == 0.5 and poses["best"][1] == 0.9
+
+
 def test_fgr_seed_accumulates_the_full_map_so_its_cost_grows(frames):
     registrar = make_registrar(RegistrationConfig(method="fgr_seed"))
     sizes = []

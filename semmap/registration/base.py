@@ -46,6 +46,11 @@ class RegistrationConfig:
     icp_scales: list[float] = field(default_factory=lambda: [4.0, 2.0, 1.0])
     #: FGR correspondence distance, in voxel sizes.
     fgr_distance_voxels: float = 1.5
+    #: ``fgr_icp``: where ICP starts: ``best`` (from FGR's result and from the prior, the result with the higher
+    #: fitness, then lower RMSE, kept) or ``fgr`` (FGR's result when it lands near the prior, else the prior).
+    #: ``best`` drifted less on all three twins measured (miniroom:1-3, 300 frames: mean ATE 0.114 against
+    #: 0.137 m) for 5 % fewer frames/s: a wrong FGR match inside the jump bounds no longer decides the step.
+    fgr_icp_init: str = "best"
     #: Motion prior: ``odometry`` (falls back to constant velocity without odometry), ``constant_velocity``
     #: or ``none`` (the previous pose).
     prior: str = "odometry"
@@ -90,6 +95,8 @@ class RegistrationConfig:
             raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
         if self.method == "replay" and not self.trajectory:
             raise ValueError("registration=replay needs registration.trajectory=PATH (a TUM trajectory file)")
+        if self.fgr_icp_init not in ("fgr", "best"):
+            raise ValueError(f"registration.fgr_icp_init must be fgr or best, got {self.fgr_icp_init!r}")
         if self.prior not in ("odometry", "constant_velocity", "none"):
             raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")
 

@@ -194,17 +194,25 @@ class Fgr(LocalMapRegistrar):
 
 
 class FgrIcp(LocalMapRegistrar):
-    """FGR, then ICP refinement; ICP starts from the prior when FGR lands too far from it."""
+    """FGR, then ICP refinement; ICP starts from the prior when FGR lands too far from it.
+
+    With ``fgr_icp_init=best`` ICP runs from the prior as well and the better-fitting result is kept.
+    """
 
     def _solve(self, source, target, prior):
         coarse = fgr(source, target, self.config.voxel_size, self.config.fgr_distance_voxels)
-        init = prior
+        inits = []
         if coarse is not None:
             jump_m, jump_deg = pose_difference(prior, coarse)
             if jump_m <= self.config.max_jump_m and jump_deg <= self.config.max_jump_deg:
-                init = coarse
-        result = icp(source, target, init, self.config)
-        return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
+                inits.append(coarse)
+        if not inits or self.config.fgr_icp_init == "best":
+            inits.append(prior)
+        results = [r for r in (icp(source, target, init, self.config) for init in inits) if r is not None]
+        if not results:
+            return None
+        result = max(results, key=lambda r: (r.fitness, -r.inlier_rmse))
+        return np.asarray(result.transformation), result.fitness, result.inlier_rmse
 
 
 class FgrSeed(Registrar):
