@@ -218,7 +218,7 @@ def registration_log(reports, poses: np.ndarray, truth: Trajectory | None) -> pd
     since the previous frame) show which steps put it there.
     """
     table = pd.DataFrame([{k: v for k, v in asdict(r).items() if k != "pose"} for r in reports])
-    if truth is not None and len(poses) == len(table):
+    if truth is not None:   # one report and one final pose per frame
         table[["error_m", "error_deg"]] = [pose_difference(t, p) for t, p in zip(truth.poses, poses)]
         steps = [(0.0, 0.0)] + [pose_difference(np.linalg.inv(truth.poses[i - 1]) @ truth.poses[i],
                                                 np.linalg.inv(poses[i - 1]) @ poses[i]) for i in range(1, len(poses))]

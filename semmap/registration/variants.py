@@ -194,9 +194,10 @@ class Fgr(LocalMapRegistrar):
 
 
 class FgrIcp(LocalMapRegistrar):
-    """FGR, then ICP refinement; ICP starts from the prior when FGR lands too far from it.
+    """FGR, then ICP refinement from FGR's result (when it lands near the prior) and from the prior.
 
-    With ``fgr_icp_init=best`` ICP runs from the prior as well and the better-fitting result is kept.
+    ``fgr_icp_init=best`` (the default) keeps the better-fitting of the two; ``fgr`` starts from the prior only
+    when FGR's result is unusable.
     """
 
     def _solve(self, source, target, prior):
