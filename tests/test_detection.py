@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from semmap.detection import CLASS_LIST, DetectorConfig, MaskNoiseConfig, make_detector
-from semmap.detection.base import OBJECT_CLASSES, finalise, temper
+from semmap.detection.base import OBJECT_CLASSES, finalise, floor_height, rest_on_supports, temper
 from semmap.detection.calibration import Calibration, bundled_calibration, fit
 from semmap.detection.lift2d import Segment
 from semmap.errors import InputError
 from semmap.evaluation.omq import ClassVocabulary, score_map
-from semmap.mapping import WorldMap
+from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -32,11 +32,11 @@ def twin():
     return list(source), source.ground_truth
 
 
-def detect(config: DetectorConfig, frames, pose_of=lambda f: f.pose_gt):
+def detect(config: DetectorConfig, frames, pose_of=lambda f: f.pose_gt, world=None):
     detector = make_detector(config)
     for frame in frames:
         detector.observe(frame, pose_of(frame))
-    return detector.detect(WorldMap())
+    return detector.detect(WorldMap() if world is None else world)
 
 
 def omq(twin, object_map):
@@ -94,6 +94,48 @@ def test_oracle_carries_the_registration_error_of_its_poses(twin):
     exact = omq(twin, detect(DetectorConfig(name="oracle"), frames))
     shifted = omq(twin, detect(DetectorConfig(name="oracle"), frames, lambda f: shift @ f.pose_gt))
     assert shifted.avg_spatial < exact.avg_spatial - 0.1
+
+
+def test_a_cup_seen_over_a_table_edge_is_extended_down_to_rest_on_the_table_top():
+    # table top at 0.70, cup fused from 0.74 up (its foot hidden by the edge), chair foot 3 cm above the floor
+    lo = np.array([[0.0, 0.0, 0.0], [0.4, 0.4, 0.74], [2.0, 0.0, 0.03]])
+    hi = np.array([[1.0, 1.0, 0.70], [0.5, 0.5, 0.80], [2.5, 0.5, 0.90]])
+    centroids, extents = rest_on_supports((lo + hi) / 2, hi - lo, floor_z=0.0, max_gap=0.1)
+    bottoms, tops = centroids[:, 2] - extents[:, 2] / 2, centroids[:, 2] + extents[:, 2] / 2
+    np.testing.assert_allclose(bottoms, [0.0, 0.70, 0.0], atol=1e-12)
+    np.testing.assert_allclose(tops, hi[:, 2], atol=1e-12)
+    same = rest_on_supports((lo + hi) / 2, hi - lo, floor_z=0.0, max_gap=0.0)
+    np.testing.assert_array_equal(same[1], hi - lo)
+
+
+def test_boxes_out_of_reach_beside_or_inside_a_larger_box_do_not_move():
+    lo = np.array([[0.0, 0.0, 0.0],      # a shelf 0-1.5 m
+                   [0.2, 0.2, 0.90],     # a book inside it: the shelf's top is above the book
+                   [0.0, 0.0, 1.75],     # a clock 25 cm above the shelf's top: out of reach
+                   [3.0, 3.0, 0.50]])    # a lamp on nothing it can be seen on
+    hi = np.array([[1.0, 1.0, 1.50], [0.3, 0.3, 1.10], [0.2, 0.2, 1.90], [3.2, 3.2, 0.9]])
+    centroids, extents = rest_on_supports((lo + hi) / 2, hi - lo, floor_z=0.0, max_gap=0.1)
+    np.testing.assert_allclose(centroids - extents / 2, lo, atol=1e-12)
+
+
+def test_the_floor_is_the_densest_low_layer_of_the_map_and_none_without_one(rng):
+    floor = np.column_stack([rng.uniform(0, 4, (20000, 2)), rng.normal(0.3, 0.004, 20000)])
+    legs = np.column_stack([rng.uniform(1, 1.1, (3000, 2)), rng.uniform(0.3, 1.0, 3000)])
+    noise = np.column_stack([rng.uniform(0, 4, (50, 2)), rng.uniform(0.1, 0.3, 50)])   # stray points below
+    assert floor_height(np.vstack([floor, legs, noise])) == pytest.approx(0.3, abs=0.003)
+    assert floor_height(legs) is None
+    assert floor_height(np.zeros((0, 3))) is None
+
+
+def test_oracle_boxes_resting_on_their_supports_fit_the_ground_truth_better(twin):
+    frames, _ = twin
+    world = WorldMap(MappingConfig())
+    for frame in frames:
+        world.integrate(frame, frame.pose_gt)
+    floating = omq(twin, detect(DetectorConfig(name="oracle", support_gap=0.0), frames, world=world))
+    resting = omq(twin, detect(DetectorConfig(name="oracle"), frames, world=world))
+    assert resting.tp == floating.tp
+    assert resting.avg_spatial > floating.avg_spatial + 0.005
 
 
 def test_lift2d_with_clean_masks_associates_without_instance_ids_close_to_the_oracle(twin):

@@ -72,6 +72,10 @@ class DetectorConfig:
     stride: int = 2
     #: Pixels beyond this depth are not lifted, metres.
     max_depth: float = 5.0
+    #: ``oracle``, ``lift2d``: a box whose bottom is at most this far above the floor, or above the top of a
+    #: box beneath it, is extended down to rest on it (a camera at 0.6 m sees a cup on a 0.66 m table over the
+    #: table's edge, never its foot); 0 turns it off. Metres.
+    support_gap: float = 0.1
     #: ``lift2d``: where masks come from (``renderer``; ``tum_yolo``, the TUM cabinet's bundled 2D boxes; or a
     #: ``module:Class`` path) and how the renderer's are degraded.
     mask_provider: str = "renderer"
@@ -97,6 +101,8 @@ class DetectorConfig:
             raise ValueError(f"detector.one_hot_confidence must be in (0, 1], got {self.one_hot_confidence!r}")
         if not self.temperature > 0:
             raise ValueError(f"detector.temperature must be positive, got {self.temperature!r}")
+        if not self.support_gap >= 0:
+            raise ValueError(f"detector.support_gap must be >= 0 metres, got {self.support_gap!r}")
 
 
 class Detector:
@@ -177,3 +183,66 @@ def box_from_points(points: np.ndarray, percentile: float) -> tuple[np.ndarray, 
     lo = np.percentile(points, percentile, axis=0)
     hi = np.percentile(points, 100.0 - percentile, axis=0)
     return (lo + hi) / 2.0, np.maximum(hi - lo, 1e-3)
+
+
+#: ``rest_on_supports``: a supporting box's top may lie this far above the bottom it supports (both are
+#: estimates; a book's box may sink a voxel or two into its shelf's), metres.
+SUPPORT_TOLERANCE = 0.02
+#: ``floor_height``: histogram bin of point heights, and the share of all points the floor's bin must hold.
+FLOOR_BIN = 0.01
+FLOOR_MIN_SHARE = 0.05
+#: ``floor_height`` looks for the floor this far above the lowest points (the 0.5th percentile), metres.
+FLOOR_SEARCH = 0.5
+
+
+def rest_on_supports(centroids: np.ndarray, extents: np.ndarray, floor_z: float | None,
+                     max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes whose bottoms are extended down to what they stand on: the floor or the top of a box beneath.
+
+    Fused partial views miss the foot of an object whenever something hides it, most often the edge of the
+    surface it stands on (a camera below a table top sees the objects on it over the edge), so their boxes
+    float above their support and lose IoU in z. The support of box ``i`` is the highest of the floor and of
+    the tops of the other boxes whose footprint holds ``i``'s centre and whose top is at most
+    ``SUPPORT_TOLERANCE`` above ``i``'s bottom; the bottom moves down to it when the gap is at most
+    ``max_gap``. Tops never move, so the result does not depend on the boxes' order. ``max_gap=0`` or no
+    boxes returns the input.
+    """
+    centroids = np.asarray(centroids, float).reshape(-1, 3)
+    extents = np.asarray(extents, float).reshape(-1, 3)
+    if max_gap <= 0 or not len(centroids):
+        return centroids, extents
+    lo, hi = centroids - extents / 2, centroids + extents / 2
+    under = np.all((centroids[:, None, :2] >= lo[None, :, :2]) & (centroids[:, None, :2] <= hi[None, :, :2]), axis=2)
+    gap = lo[:, None, 2] - hi[None, :, 2]                       # [i, j]: bottom of i above the top of j
+    candidate = under & (gap >= -SUPPORT_TOLERANCE) & (gap <= max_gap)
+    np.fill_diagonal(candidate, False)
+    tops = np.where(candidate, hi[None, :, 2], -np.inf).max(axis=1)
+    if floor_z is not None:
+        floor_ok = (lo[:, 2] - floor_z >= -SUPPORT_TOLERANCE) & (lo[:, 2] - floor_z <= max_gap)
+        tops = np.where(floor_ok, np.maximum(tops, floor_z), tops)
+    bottom = np.where(np.isfinite(tops), np.minimum(lo[:, 2], tops), lo[:, 2])
+    lo = lo.copy()
+    lo[:, 2] = bottom
+    return (lo + hi) / 2.0, np.maximum(hi - lo, 1e-3)
+
+
+def floor_height(points: np.ndarray) -> float | None:
+    """The floor's height in a world map (z up): the densest ``FLOOR_BIN`` layer of heights within
+    ``FLOOR_SEARCH`` of the lowest points, refined to the median height around it; None when no layer holds
+    ``FLOOR_MIN_SHARE`` of the points (no floor in view).
+
+    A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it costs a
+    few milliseconds on a million points, and a detector's whole inference has 2 s.
+    """
+    z = np.asarray(points, float).reshape(-1, 3)[:, 2]
+    if len(z) < 100:
+        return None
+    lowest = float(np.percentile(z, 0.5))
+    band = z[(z >= lowest - FLOOR_BIN) & (z < lowest + FLOOR_SEARCH)]
+    counts, edges = np.histogram(band, bins=max(int(round((FLOOR_SEARCH + FLOOR_BIN) / FLOOR_BIN)), 1),
+                                 range=(lowest - FLOOR_BIN, lowest + FLOOR_SEARCH))
+    peak = int(counts.argmax())
+    if counts[peak] < FLOOR_MIN_SHARE * len(z):
+        return None
+    near = band[(band >= edges[peak] - FLOOR_BIN) & (band < edges[peak + 1] + FLOOR_BIN)]
+    return float(np.median(near))

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points
+from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points, rest_on_supports
 from semmap.geometry import back_project
 from semmap.mapping import KEY_BITS, pack_cells
 from semmap.types import Frame
@@ -76,7 +76,7 @@ def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: Detec
     return fine, np.unique(pack_cells(np.floor(points / coarse_voxel)))
 
 
-def object_boxes(objects: list[FusedObject], config: DetectorConfig
+def object_boxes(objects: list[FusedObject], config: DetectorConfig, floor_z: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Centroids, extents and class scores (the mean of their segments') of the objects worth reporting.
 
@@ -84,7 +84,9 @@ def object_boxes(objects: list[FusedObject], config: DetectorConfig
     the fourth array is each reported object's support (the frames that saw it).
 
     The box spans the voxel centres' robust bounds: a surface's outermost voxel centres lie, on average, on
-    the surface, so adding a voxel would overstate small objects (a 6 cm cup by a third).
+    the surface, so adding a voxel would overstate small objects (a 6 cm cup by a third). Boxes then rest on
+    the floor (``floor_z``, when known) or the box beneath them, within ``config.support_gap``
+    (``rest_on_supports``).
     """
     centroids, extents, scores, support = [], [], [], []
     for obj in objects:
@@ -97,8 +99,9 @@ def object_boxes(objects: list[FusedObject], config: DetectorConfig
         scores.append(obj.scores / obj.observations)
         support.append(obj.observations)
     n = len(centroids)
-    return (np.reshape(centroids, (n, 3)), np.reshape(extents, (n, 3)),
-            np.reshape(scores, (n, len(OBJECT_CLASSES))), np.asarray(support, float))
+    centroids, extents = rest_on_supports(np.reshape(centroids, (n, 3)), np.reshape(extents, (n, 3)), floor_z,
+                                          config.support_gap)
+    return centroids, extents, np.reshape(scores, (n, len(OBJECT_CLASSES))), np.asarray(support, float)
 
 
 def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[FusedObject]:

@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 from scipy import ndimage
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise
+from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
 from semmap.detection.fusion import FusedObject, merge_overlapping, object_boxes, segment_keys
 from semmap.errors import InputError
@@ -166,10 +166,13 @@ class Lift2dDetector(Detector):
                 self._objects.append(best)
             best.add(fine, coarse, segment.scores)
 
-    def candidates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Fused objects worth reporting, before labels: centroids, extents, raw class scores, support."""
+    def candidates(self, floor_z: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fused objects worth reporting, before labels: centroids, extents, raw class scores, support.
+
+        ``floor_z`` is the floor the boxes may rest on (``object_boxes``); None rests them on each other only.
+        """
         self._objects = merge_overlapping(self._objects, self.config.associate_iou)
-        return object_boxes(self._objects, self.config)
+        return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
-        return finalise(self.config, *self.candidates(), self.calibration)
+        return finalise(self.config, *self.candidates(floor_height(world.points()[0])), self.calibration)

@@ -12,7 +12,7 @@ import logging
 
 import numpy as np
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise
+from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.fusion import FusedObject, object_boxes, segment_keys
 from semmap.types import Frame, ObjectMap
 
@@ -53,5 +53,6 @@ class OracleDetector(Detector):
             obj.add(fine, coarse, scores)
 
     def detect(self, world) -> ObjectMap:
-        centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config)
+        centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config,
+                                                     floor_height(world.points()[0]))
         return finalise(self.config, centroids, extents, scores)
