@@ -73,6 +73,13 @@ def test_temperature_softens_or_sharpens_but_keeps_the_background_mass():
     assert soft[0, 0] < 0.6 < sharp[0, 0] and soft[0, 2] == 0.0
 
 
+def test_an_association_grid_that_does_not_nest_the_fusion_voxels_is_rejected():
+    with pytest.raises(ValueError, match="associate_voxel"):
+        DetectorConfig(name="lift2d", voxel_size=0.02, associate_voxel=0.05)
+    with pytest.raises(ValueError, match="support_gap"):
+        DetectorConfig(support_gap=-0.1)
+
+
 def test_unknown_class_or_detector_is_rejected():
     with pytest.raises(ValueError, match="unknown classes"):
         DetectorConfig(classes=["sofa bed"])

@@ -101,6 +101,10 @@ class DetectorConfig:
             raise ValueError(f"detector.one_hot_confidence must be in (0, 1], got {self.one_hot_confidence!r}")
         if not self.temperature > 0:
             raise ValueError(f"detector.temperature must be positive, got {self.temperature!r}")
+        ratio = self.associate_voxel / self.voxel_size
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6:   # lift2d's association grid nests the map's
+            raise ValueError(f"detector.associate_voxel ({self.associate_voxel}) must be a whole multiple of "
+                             f"detector.voxel_size ({self.voxel_size})")
         if not self.support_gap >= 0:
             raise ValueError(f"detector.support_gap must be >= 0 metres, got {self.support_gap!r}")
 

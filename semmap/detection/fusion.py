@@ -57,23 +57,47 @@ def unpack_cells(keys: np.ndarray) -> np.ndarray:
     return cells - _OFFSET
 
 
-def segment_keys(frame: Frame, pose: np.ndarray, mask: np.ndarray, config: DetectorConfig,
-                 coarse_voxel: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted unique fine and coarse voxel keys of the masked pixels lifted to the world at ``pose``.
+@dataclass
+class LiftedFrame:
+    """A frame's segment pixels lifted to the world once, so that each of its segments only selects keys.
 
-    ``coarse_voxel=None`` skips the coarse keys (empty) for callers that do not associate by overlap.
+    ``slot`` (strided H, W) is each pixel's row in ``fine`` (-1: not lifted); ``fine`` holds the packed
+    detector-voxel keys of the lifted pixels; ``coarse_ratio`` is the coarse voxel in detector voxels (0: no
+    coarse keys).
     """
-    points, _ = back_project(frame, pose, config.max_depth, config.stride, mask=mask)
-    if not len(points):
-        empty = np.zeros(0, np.int64)
-        return empty, empty
-    fine = np.unique(pack_cells(np.floor(points / config.voxel_size)))
-    if coarse_voxel is None:
-        return fine, fine[:0]
-    ratio = coarse_voxel / config.voxel_size
-    if abs(ratio - round(ratio)) < 1e-9:   # nested grids: the coarse cells of the (far fewer) fine cells
-        return fine, np.unique(pack_cells(np.floor_divide(unpack_cells(fine), round(ratio))))
-    return fine, np.unique(pack_cells(np.floor(points / coarse_voxel)))
+
+    stride: int
+    slot: np.ndarray
+    fine: np.ndarray
+    coarse_ratio: int
+
+    def keys(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted unique fine and coarse keys of the pixels of a full-resolution ``mask``."""
+        rows = self.slot[mask[::self.stride, ::self.stride]]
+        return self.keys_of_rows(rows[rows >= 0])
+
+    def keys_of_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted unique fine and coarse keys of the lifted pixels ``rows`` (coarse: of the fine cells, far
+        fewer than the pixels)."""
+        fine = np.unique(self.fine[rows])
+        if not self.coarse_ratio:
+            return fine, fine[:0]
+        return fine, np.unique(pack_cells(np.floor_divide(unpack_cells(fine), self.coarse_ratio)))
+
+
+def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.ndarray,
+               coarse_voxel: float | None) -> LiftedFrame:
+    """The strided pixels of ``mask`` (full resolution: the union of the frame's segments) with valid depth,
+    lifted to the world at ``pose`` and keyed at the detector's voxel; ``coarse_voxel`` (a whole multiple
+    of it, as ``DetectorConfig`` checks; None: no coarse keys, for callers that do not associate by overlap) is the association grid."""
+    ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
+    stride = config.stride
+    depth = frame.depth[::stride, ::stride]
+    valid = mask[::stride, ::stride] & np.isfinite(depth) & (depth > 0) & (depth <= config.max_depth)
+    points, _ = back_project(frame, pose, config.max_depth, stride, mask=mask)   # ``valid``, in row order
+    slot = np.full(depth.shape, -1, np.int64)
+    slot[valid] = np.arange(len(points))
+    return LiftedFrame(stride, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)
 
 
 def object_boxes(objects: list[FusedObject], config: DetectorConfig, floor_z: float | None = None

@@ -26,7 +26,7 @@ from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
-from semmap.detection.fusion import FusedObject, merge_overlapping, object_boxes, segment_keys
+from semmap.detection.fusion import FusedObject, lift_frame, merge_overlapping, object_boxes
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -150,8 +150,15 @@ class Lift2dDetector(Detector):
         self._objects: list[FusedObject] = []
 
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
-        for segment in self.provider(frame):
-            fine, coarse = segment_keys(frame, pose, segment.mask, self.config, self.config.associate_voxel)
+        segments = self.provider(frame)
+        if not segments:
+            return
+        stride = self.config.stride
+        union = np.zeros(frame.depth.shape, bool)   # only the lifted (strided) pixels need the union
+        union[::stride, ::stride] = np.logical_or.reduce([s.mask[::stride, ::stride] for s in segments])
+        lifted = lift_frame(frame, pose, self.config, union, self.config.associate_voxel)
+        for segment in segments:
+            fine, coarse = lifted.keys(segment.mask)
             if not len(fine):
                 continue
             best, best_overlap = None, self.config.associate_iou

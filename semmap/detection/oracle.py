@@ -13,7 +13,7 @@ import logging
 import numpy as np
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
-from semmap.detection.fusion import FusedObject, object_boxes, segment_keys
+from semmap.detection.fusion import FusedObject, lift_frame, object_boxes
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
@@ -35,18 +35,18 @@ class OracleDetector(Detector):
                 self._warned = True
             return
         stride = self.config.stride
-        inst = frame.instance_ids[::stride, ::stride]
-        cls = frame.class_ids[::stride, ::stride]
-        for instance in np.unique(inst[cls > 0]):
-            mask = np.zeros(frame.instance_ids.shape, bool)
-            sub = inst == instance
-            mask[::stride, ::stride] = sub
-            class_id = int(np.bincount(cls[sub]).argmax())
-            if class_id == 0:
+        inst = frame.instance_ids[::stride, ::stride].astype(np.int64).ravel()
+        cls = frame.class_ids[::stride, ::stride].astype(np.int64).ravel()
+        instances, classes = majority_classes(inst, cls)
+        # ids associate, not overlap: no coarse keys
+        lifted = lift_frame(frame, pose, self.config, np.isin(frame.instance_ids, instances), None)
+        point_inst = inst[lifted.slot.ravel() >= 0]            # the instance of each lifted pixel, in row order
+        order = np.argsort(point_inst, kind="stable")
+        bounds = np.searchsorted(point_inst[order], np.stack([instances, instances + 1]))
+        for instance, class_id, lo, hi in zip(instances, classes, bounds[0], bounds[1]):
+            if class_id == 0 or lo == hi:
                 continue
-            fine, coarse = segment_keys(frame, pose, mask, self.config, None)  # ids associate, not overlap
-            if not len(fine):
-                continue
+            fine, coarse = lifted.keys_of_rows(order[lo:hi])
             scores = np.zeros(len(OBJECT_CLASSES))
             scores[class_id - 1] = 1.0
             obj = self._objects.setdefault(int(instance), FusedObject(fine[:0], coarse))
@@ -56,3 +56,19 @@ class OracleDetector(Detector):
         centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config,
                                                      floor_height(world.points()[0]))
         return finalise(self.config, centroids, extents, scores)
+
+
+def majority_classes(instances: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The instance ids that cover some labelled pixel, and each one's most frequent class over all its pixels
+    (0 when unlabelled pixels are the majority), from flat per-pixel instance and class ids."""
+    labelled = np.unique(instances[classes > 0])
+    if not len(labelled):
+        return labelled, labelled
+    keep = np.isin(instances, labelled)
+    base = int(classes.max()) + 1 if len(classes) else 1
+    codes, counts = np.unique(instances[keep] * base + classes[keep], return_counts=True)
+    pairs = np.stack([codes // base, codes % base], axis=1)
+    order = np.lexsort((-counts, pairs[:, 0]))          # per instance, the most frequent class first
+    first = np.r_[True, pairs[order[1:], 0] != pairs[order[:-1], 0]]
+    best = pairs[order[first]]
+    return best[:, 0], best[:, 1]
