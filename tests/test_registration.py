@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -114,6 +116,20 @@ def test_multiway_closes_the_loop_of_the_initial_spin(frames):
     registrar, poses = run("multiway", frames[:37], loop_min_gap=30)   # frame 35 is back at frame 0's pose
     assert registrar.loop_closures >= 1
     assert ate(poses, frames[:37]) < 0.03
+
+
+def test_multiway_holds_its_pose_graph_to_the_wheel_odometry_with_the_weight_its_sigmas_give(frames):
+    # exact odometry, trusted far more than ICP, and four frames without depth: the graph follows the odometry
+    exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[:16]]
+    for i in range(8, 12):
+        exact[i] = dataclasses.replace(exact[i], depth=np.zeros_like(exact[i].depth))
+    trusted, poses = run("multiway", exact, odometry_sigma_m=1e-5, odometry_sigma_deg=1e-3)
+    assert trusted.failures >= 4
+    assert ate(poses, exact) < 1e-3
+    _, untrusted = run("multiway", exact, odometry_sigma_m=0.0, odometry_sigma_deg=0.0)
+    assert ate(untrusted, exact) > 2 * ate(poses, exact)
+    with pytest.raises(ValueError, match="odometry_sigma"):
+        RegistrationConfig(odometry_sigma_m=0.01, odometry_sigma_deg=0.0)
 
 
 def test_unknown_method_is_rejected_with_the_known_ones():

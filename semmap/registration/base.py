@@ -81,6 +81,14 @@ class RegistrationConfig:
     loop_radius_m: float = 1.0
     #: ``multiway``: pose-graph edges below this fitness are not added.
     loop_min_fitness: float = 0.4
+    #: ``multiway``: with an odometry prior, every pair of consecutive frames also gets an edge of the wheel
+    #: odometry's motion, with these 1-sigma errors per step (metres, degrees), so that frames without depth
+    #: and frames of a single wall (where ICP slides) are held by the odometry in the global optimisation,
+    #: not by a near-free edge. The defaults are the twins' odometry over one step (2 % of a 0.5 m move plus
+    #: its 1 % scale error, about 1.5 cm; 2 % of a 10 degree turn plus yaw drift, about 0.5 degrees); set
+    #: your robot's. 0 leaves the odometry out of the graph.
+    odometry_sigma_m: float = 0.015
+    odometry_sigma_deg: float = 0.5
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
     trajectory: str = ""
@@ -91,6 +99,10 @@ class RegistrationConfig:
             raise ValueError(f"registration.method must be one of {METHODS}, got {self.method!r}")
         if self.icp_method not in ("point_to_plane", "colored"):
             raise ValueError(f"registration.icp_method must be point_to_plane or colored, got {self.icp_method!r}")
+        if self.odometry_sigma_m < 0 or self.odometry_sigma_deg < 0 or (self.odometry_sigma_m > 0) != (
+                self.odometry_sigma_deg > 0):
+            raise ValueError("registration.odometry_sigma_m and odometry_sigma_deg must both be positive, or both 0 "
+                             f"(no odometry edges); got {self.odometry_sigma_m!r} and {self.odometry_sigma_deg!r}")
         if self.anchor not in ("initial_pose", "fixed"):
             raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
         if self.method == "replay" and not self.trajectory:

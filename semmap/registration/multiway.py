@@ -1,9 +1,11 @@
 """Multiway registration: ICP odometry while streaming, then a pose graph with loop closures, optimised globally.
 
 This is Open3D's multiway registration (its reconstruction system's "refine" stage) on semmap's frames:
-every frame is a node; consecutive frames are joined by odometry edges; keyframes that come back to a place
-seen at least ``loop_min_gap`` frames earlier get an uncertain loop-closure edge from ICP; Levenberg-Marquardt
-optimisation with the first node fixed keeps the map anchored in the world frame.
+every frame is a node; consecutive frames are joined by odometry edges (the streaming ICP's steps, and, with
+an odometry prior, the wheel odometry's motions weighted by ``odometry_sigma_m``/``odometry_sigma_deg``);
+keyframes that come back to a place seen at least ``loop_min_gap`` frames earlier get an uncertain
+loop-closure edge from ICP; Levenberg-Marquardt optimisation with the first node fixed keeps the map anchored
+in the world frame.
 """
 
 from __future__ import annotations
@@ -28,13 +30,25 @@ class Multiway(Icp):
     def __init__(self, config):
         super().__init__(config)
         self._clouds: list[o3d.geometry.PointCloud] = []
+        self._odometry: list[np.ndarray | None] = []
         self.loop_closures = 0
 
     def _accepted(self, frame, pose, trusted):
         if self._source is None:
             self._source = frame_cloud(frame, self.config)
         self._clouds.append(self._source)   # one per frame: the pose graph has a node for each
+        self._odometry.append(frame.pose_odom)
         super()._accepted(frame, pose, trusted)
+
+    def _odometry_edges(self) -> list[reg.PoseGraphEdge]:
+        """Edges of the wheel odometry's motion between consecutive frames (none without odometry for all)."""
+        cfg = self.config
+        if cfg.prior != "odometry" or cfg.odometry_sigma_m <= 0 or any(p is None for p in self._odometry):
+            return []
+        info = np.diag([np.deg2rad(cfg.odometry_sigma_deg) ** -2] * 3 + [cfg.odometry_sigma_m ** -2] * 3)
+        odom = self._odometry   # Open3D's pose-graph information is ordered rotation, then translation
+        return [reg.PoseGraphEdge(i, i + 1, np.linalg.inv(odom[i + 1]) @ odom[i], info, uncertain=False)
+                for i in range(len(odom) - 1)]
 
     def _information(self, a: int, b: int, distance: float, transformation) -> np.ndarray:
         """The edge's information matrix from its clouds; a weak identity when a frame saw (almost) nothing."""
@@ -55,6 +69,9 @@ class Multiway(Icp):
             delta = np.linalg.inv(poses[i + 1]) @ poses[i]
             info = self._information(i, i + 1, distance, delta)
             graph.edges.append(reg.PoseGraphEdge(i, i + 1, delta, info, uncertain=False))
+        odometry = self._odometry_edges()
+        for edge in odometry:
+            graph.edges.append(edge)
         keys = list(range(0, len(poses), cfg.keyframe_every))
         centres = poses[keys, :3, 3]
         for a_pos, a in enumerate(keys):
@@ -80,5 +97,6 @@ class Multiway(Icp):
             reg.global_optimization(graph, reg.GlobalOptimizationLevenbergMarquardt(),
                                     reg.GlobalOptimizationConvergenceCriteria(), option)
         optimised = np.array([np.asarray(n.pose) for n in graph.nodes])
-        log.info("multiway: %d loop closures among %d keyframes", self.loop_closures, len(keys))
+        log.info("multiway: %d loop closures among %d keyframes, %d odometry edges", self.loop_closures, len(keys),
+                 len(odometry))
         return optimised
