@@ -235,8 +235,9 @@ def floor_height(points: np.ndarray) -> float | None:
     ``FLOOR_SEARCH`` of the lowest points, refined to the median height around it; None when no layer holds
     ``FLOOR_MIN_SHARE`` of the points (no floor in view).
 
-    A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it costs a
-    few milliseconds on a million points, and a detector's whole inference has 2 s.
+    A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it cost
+    30-90 ms on the twins' maps of 1-2 million points against 150-180 ms for the plane fit, and a
+    detector's whole inference has 2 s.
     """
     z = np.asarray(points, float).reshape(-1, 3)[:, 2]
     if len(z) < 100:

@@ -88,8 +88,11 @@ class LiftedFrame:
 def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.ndarray,
                coarse_voxel: float | None) -> LiftedFrame:
     """The strided pixels of ``mask`` (full resolution: the union of the frame's segments) with valid depth,
-    lifted to the world at ``pose`` and keyed at the detector's voxel; ``coarse_voxel`` (a whole multiple
-    of it, as ``DetectorConfig`` checks; None: no coarse keys, for callers that do not associate by overlap) is the association grid."""
+    lifted to the world at ``pose`` and keyed at the detector's voxel.
+
+    ``coarse_voxel`` is the association grid, a whole multiple of that voxel (``DetectorConfig`` checks);
+    None gives no coarse keys, for callers that do not associate by overlap.
+    """
     ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
     stride = config.stride
     depth = frame.depth[::stride, ::stride]

@@ -65,7 +65,7 @@ def majority_classes(instances: np.ndarray, classes: np.ndarray) -> tuple[np.nda
     if not len(labelled):
         return labelled, labelled
     keep = np.isin(instances, labelled)
-    base = int(classes.max()) + 1 if len(classes) else 1
+    base = int(classes.max()) + 1
     codes, counts = np.unique(instances[keep] * base + classes[keep], return_counts=True)
     pairs = np.stack([codes // base, codes % base], axis=1)
     order = np.lexsort((-counts, pairs[:, 0]))          # per instance, the most frequent class first
