@@ -236,7 +236,7 @@ def floor_height(points: np.ndarray) -> float | None:
     ``FLOOR_MIN_SHARE`` of the points (no floor in view).
 
     A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it cost
-    30-90 ms on the twins' maps of 1-2 million points against 150-180 ms for the plane fit, and a
+    30-95 ms on the twins' maps of 1-2 million points against 150-180 ms for the plane fit, and a
     detector's whole inference has 2 s.
     """
     z = np.asarray(points, float).reshape(-1, 3)[:, 2]
