@@ -11,9 +11,7 @@ one run, fuses the frames with their ground-truth poses and prints side by side:
 3. mean time per frame over frames 30-60 and 270-300 of the first pass, and their ratio (target <= 1.3: the
    per-frame cost does not grow with the map).
 
-Timings depend on the machine's load: the script logs the load average when it starts. On a 2-core machine
-that other jobs share, ``OPENBLAS_NUM_THREADS=1`` keeps the one BLAS call per frame (the rotation in
-``semmap.geometry.back_project``) from stalling on busy cores.
+Timings depend on the machine's load: the script logs the load average when it starts.
 """
 
 from __future__ import annotations

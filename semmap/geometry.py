@@ -25,20 +25,30 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
     if pose is None:
         raise ValueError(f"frame {frame.index} has no pose to back-project with")
     k = frame.intrinsics
+    height, width = frame.depth.shape
     depth = frame.depth[::stride, ::stride]
     if mask is None:
-        v, u = np.nonzero(np.isfinite(depth) & (depth > 0) & (depth <= max_depth))
+        valid = (depth > 0) & (depth <= max_depth)   # NaN fails both tests
+        if not np.isfinite(max_depth):
+            valid &= np.isfinite(depth)
+        pixels = np.flatnonzero(valid)
     else:   # a segment's mask: test the depth of its pixels only (detectors lift many masks per frame)
-        v, u = np.nonzero(mask[::stride, ::stride])
-        d = depth[v, u]
-        valid = np.isfinite(d) & (d > 0) & (d <= max_depth)
-        v, u = v[valid], u[valid]
-    z = depth[v, u].astype(np.float64)
-    u, v = u * stride, v * stride
-    cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
-    # einsum, not BLAS matmul: multi-threaded BLAS on (N,3)x(3,3) stalls badly when the cores are shared
-    points = np.einsum("nj,ij->ni", cam, pose[:3, :3]) + pose[:3, 3]
-    colors = frame.rgb[v, u].astype(np.float64) / 255.0
+        pixels = np.flatnonzero(mask[::stride, ::stride])
+    rows, cols = np.divmod(pixels, depth.shape[1])
+    full = rows * (stride * width) + cols * stride   # the pixels' indices in the full-resolution image
+    z = frame.depth.reshape(-1)[full].astype(np.float64)
+    if mask is not None:
+        keep = np.isfinite(z) & (z > 0) & (z <= max_depth)
+        rows, cols, full, z = rows[keep], cols[keep], full[keep], z[keep]
+    # camera point = (x_ray, y_ray, 1) * z per pixel; world = R camera + t, written out per axis: a third of the
+    # passes over the points that a stacked (N, 3) array and a matrix product take, at 300,000 points a frame
+    x_ray = ((np.arange(depth.shape[1]) * stride - k.cx) / k.fx)[cols]
+    y_ray = ((np.arange(depth.shape[0]) * stride - k.cy) / k.fy)[rows]
+    points = np.empty((len(z), 3))
+    for axis in range(3):
+        r = pose[axis, :3]
+        points[:, axis] = (r[0] * x_ray + r[1] * y_ray + r[2]) * z + pose[axis, 3]
+    colors = frame.rgb.reshape(-1, 3)[full].astype(np.float64) / 255.0
     return points, colors
 
 

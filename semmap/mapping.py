@@ -6,8 +6,8 @@ the ``min_observations`` noise filter). Memory therefore grows with the occupied
 the number of frames: fusing a path twice over leaves the map's size as it was.
 
 Why this structure: a frame's points are first reduced to the frame's own unique voxels (one sort of their
-packed int64 keys), so everything after touches each voxel once per frame and costs what the frame costs,
-whatever the map's size. Those keys are looked up in, and new ones added to, a vectorised open-addressing
+packed int64 keys, one key per run of equal keys along an image row), so everything after touches each
+voxel once per frame and costs what the frame costs, whatever the map's size. Those keys are looked up in, and new ones added to, a vectorised open-addressing
 hash table (``VoxelIndex``: numpy arrays, linear probing, one numpy pass per probe round, never a Python loop
 over points) that maps a voxel to its slot in the per-voxel sums. Open3D's CPU ``o3d.core.HashMap`` was
 measured first on the same key sequences (miniroom:1, 640x480, about 34,000 unique voxels a frame): 18 ms a
@@ -64,7 +64,7 @@ class MappingConfig:
     max_depth: float = 5.0
     #: Fuse every stride-th pixel row and column. 2 (the default) is 4x less work and keeps the pixel spacing below
     #: 2 cm out to 5 m at 640x480 (525 px focal): on miniroom:1 without noise it keeps 97.5 % of stride 1's voxels,
-    #: at about 65 frames/s against 16 for stride 1 on the shared 2-core machine it was measured on.
+    #: at 92 frames/s against 24 for stride 1 (``experiments/bench_mapping.py``, one thread, idle 2-core machine).
     stride: int = 2
     #: Most points ``budgeted_points`` hands to a detector (the student report used 500,000).
     point_budget: int = 500_000
@@ -186,7 +186,12 @@ class WorldMap:
             self._integrate_tsdf(frame, pose)
         if not len(points):
             return
-        keys, inverse = np.unique(pack_cells(np.floor(points / cfg.voxel_size)), return_inverse=True)
+        keys = pack_cells(np.floor(points / cfg.voxel_size))
+        # Neighbouring pixels of a row often share a voxel (half of them at 640x480): one key per run of equal
+        # keys is sorted, and each point takes its run's voxel.
+        starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
+        keys, run_voxel = np.unique(keys[starts], return_inverse=True)
+        inverse = np.repeat(run_voxel, np.diff(np.append(starts, len(points))))
         slots = self._slots(keys)
         weights = [*points.T, *colors.T, None]   # None: bincount counts the hits
         self._sums[slots] += np.stack([np.bincount(inverse, w, len(keys)) for w in weights], axis=1)
@@ -276,8 +281,12 @@ def pack_cells(cells: np.ndarray) -> np.ndarray:
     if len(cells) and (cells.min() < -_KEY_OFFSET or cells.max() >= _KEY_OFFSET):
         raise ValueError(f"voxel cells beyond +-2^{KEY_BITS - 1} of the origin cannot be keyed; "
                          "are the poses in metres?")
-    cells = cells.astype(np.int64) + _KEY_OFFSET
-    return (cells[:, 0] << (2 * KEY_BITS)) | (cells[:, 1] << KEY_BITS) | cells[:, 2]
+    cells = cells.astype(np.int64)
+    cells += _KEY_OFFSET
+    keys = cells[:, 0] << (2 * KEY_BITS)
+    keys |= cells[:, 1] << KEY_BITS
+    keys |= cells[:, 2]
+    return keys
 
 
 def _o3d_write(writer: Callable[[str, object], bool], tmp: str, geometry: object, path: Path) -> None:

@@ -69,6 +69,48 @@ def test_fusing_the_same_frame_twice_keeps_the_map_and_the_floor_where_it_is():
     assert np.allclose(points.max(0)[:2], raw.max(0)[:2], atol=0.02)
 
 
+def test_back_projection_is_the_pinhole_equations_pixel_by_pixel_and_drops_invalid_depth():
+    frame = floor_frame()
+    depth = np.random.default_rng(1).uniform(0.5, 4.0, frame.depth.shape).astype(np.float32)
+    depth[3, :10] = 0.0      # missing
+    depth[5, 20:30] = 6.0    # beyond max_depth
+    pose = shifted(0.7) @ np.array([[0.0, -1, 0, 0.1], [1, 0, 0, -0.2], [0, 0, 1, 0.3], [0, 0, 0, 1]])
+    frame = replace(frame, depth=depth, pose_gt=pose)
+    mask = np.zeros(depth.shape, bool)
+    mask[2:20, 5:40] = True
+    k = frame.intrinsics
+    for stride in (1, 2, 3):
+        for segment in (None, mask):
+            points, colors = back_project(frame, pose, 5.0, stride, segment)
+            expected, expected_colors = [], []
+            for v in range(0, k.height, stride):
+                for u in range(0, k.width, stride):
+                    z = float(depth[v, u])
+                    if 0 < z <= 5.0 and (segment is None or segment[v, u]):
+                        camera = np.array([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z, 1.0])
+                        expected.append((pose @ camera)[:3])
+                        expected_colors.append(frame.rgb[v, u] / 255.0)
+            np.testing.assert_allclose(points, np.array(expected), atol=1e-12)
+            np.testing.assert_array_equal(colors, np.array(expected_colors))
+
+
+def test_each_voxel_holds_the_mean_of_exactly_the_points_that_fell_into_it(rendered):
+    config = MappingConfig(voxel_size=0.05, stride=1)
+    world = fused(rendered[:3], config)
+    sums = {}
+    for frame in rendered[:3]:
+        points, colors = back_project(frame, frame.pose_gt, config.max_depth, 1)
+        for key, point, color in zip(pack_cells(np.floor(points / config.voxel_size)), points, colors):
+            total = sums.setdefault(int(key), np.zeros(7))
+            total += [*point, *color, 1.0]
+    means = np.array([total[:6] / total[6] for _, total in sorted(sums.items())])
+    points, colors = world.points()
+    order = np.argsort(pack_cells(np.floor(points / config.voxel_size)))
+    assert world.n_voxels == len(sums)
+    np.testing.assert_allclose(points[order], means[:, :3], atol=1e-9)
+    np.testing.assert_allclose(colors[order], means[:, 3:], atol=1e-9)
+
+
 def test_memory_depends_on_the_scene_not_on_the_number_of_frames(rendered):
     once = fused(rendered)
     ten_times = fused(rendered, repeats=10)
