@@ -5,9 +5,13 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import open3d as o3d
 import pytest
+from scipy.spatial.transform import Rotation
 
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
+from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
+from semmap.registration.variants import point_to_plane_information
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -92,7 +96,9 @@ def test_fgr_icp_best_keeps_the_better_fit_of_icp_from_fgr_and_from_the_prior(fr
         transformation=init, fitness=0.5 if np.allclose(init, target_pose[0] @ shift) else 0.9, inlier_rmse=0.01))
     poses = {}
     for init in ("fgr", "best"):
-        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr_icp_init=init))
+        # without the odometry fusion, which would pull the kept pose towards the prior
+        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr_icp_init=init, odometry_sigma_m=0.0,
+                                                      odometry_sigma_deg=0.0))
         registrar.step(frames[0])
         target_pose = [registrar._prior(frames[1])[0]]
         report = registrar.step(frames[1])
@@ -130,6 +136,63 @@ def test_multiway_holds_its_pose_graph_to_the_wheel_odometry_with_the_weight_its
     assert ate(untrusted, exact) > 2 * ate(poses, exact)
     with pytest.raises(ValueError, match="odometry_sigma"):
         RegistrationConfig(odometry_sigma_m=0.01, odometry_sigma_deg=0.0)
+
+
+def test_se3_log_and_exp_are_inverse_for_motions_far_from_small():
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_rotvec([0.3, -1.2, 0.8]).as_matrix()
+    pose[:3, 3] = [1.5, -0.4, 2.0]
+    np.testing.assert_allclose(se3_exp(se3_log(pose)), pose, atol=1e-12)
+    np.testing.assert_allclose(se3_log(se3_exp(np.array([0.1, 0.0, -0.2, 0.3, 0.5, -0.1]))),
+                               [0.1, 0.0, -0.2, 0.3, 0.5, -0.1], atol=1e-12)
+
+
+def _wall(pose: np.ndarray, noise_m: float):
+    """A 3 x 2 m wall 1.5 m in front of a camera at ``pose``: its points in the camera and in the world (with normals)."""
+    rng = np.random.default_rng(0)
+    camera = np.column_stack([rng.uniform(-1.5, 1.5, 4000), rng.uniform(-1.0, 1.0, 4000),
+                              1.5 + rng.normal(0, noise_m, 4000)])
+    world = camera @ pose[:3, :3].T + pose[:3, 3]
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(camera))
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(world))
+    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.08, max_nn=30))
+    return source, target
+
+
+def test_an_ideal_single_wall_leaves_the_motion_along_it_to_the_odometry_and_fixes_the_rest():
+    truth = np.eye(4)
+    truth[:3, :3] = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    truth[:3, 3] = [2.0, 1.0, 0.6]
+    source, target = _wall(truth, noise_m=0.0)
+    config = RegistrationConfig()
+    information = point_to_plane_information(source, target, truth, config)
+    strength = np.linalg.eigvalsh(information)   # the wall fixes 3 motions (depth, 2 tilts), the others are free
+    assert strength[2] < 1e-9 * strength[3]
+    # registration slid 4 cm along the wall (camera x) and is exact across it; the odometry is 1 cm off in both
+    slid = truth @ se3_exp(np.array([0, 0, 0, 0.04, 0, 0]))
+    prior = truth @ se3_exp(np.array([0, 0, 0, 0.01, 0, 0.01]))
+    fused = fuse_with_odometry(slid, information, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
+    assert abs(along - 0.01) < 1e-3 and abs(across) < 1e-3
+    # the noise of a real wall's normals gives the slide some information, and 4000 points outweigh one step
+    source, target = _wall(truth, noise_m=0.003)
+    noisy = point_to_plane_information(source, target, truth, config)
+    fused = fuse_with_odometry(slid, noisy, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    assert (np.linalg.inv(truth) @ fused)[0, 3] > 0.035
+    # a registration constrained in every direction is left where it is
+    full = np.eye(6) * 1e9
+    np.testing.assert_allclose(fuse_with_odometry(slid, full, prior, 0.015, 0.5), slid, atol=1e-5)
+
+
+def test_icp_fused_with_exact_odometry_follows_it_more_closely_than_icp_alone(frames):
+    # exact odometry trusted to a millimetre: ICP's accepted steps are pulled onto it, and without fusion they are not
+    exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[::2]]
+    fused, poses = run("icp", exact, odometry_sigma_m=1e-3, odometry_sigma_deg=0.01)
+    assert fused.fuses_odometry and fused.failures < len(exact) // 2
+    _, alone = run("icp", exact, odometry_sigma_m=0.0, odometry_sigma_deg=0.0)
+    assert ate(poses, exact) < 0.5 * ate(alone, exact)
+    assert not make_registrar(RegistrationConfig(method="multiway")).fuses_odometry
+    assert not make_registrar(RegistrationConfig(method="fgr_seed")).fuses_odometry
 
 
 def test_unknown_method_is_rejected_with_the_known_ones():

@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from semmap.types import Frame
 
@@ -81,12 +82,13 @@ class RegistrationConfig:
     loop_radius_m: float = 1.0
     #: ``multiway``: pose-graph edges below this fitness are not added.
     loop_min_fitness: float = 0.4
-    #: ``multiway``: with an odometry prior, every pair of consecutive frames also gets an edge of the wheel
-    #: odometry's motion, with these 1-sigma errors per step (metres, degrees), so that frames without depth
-    #: and frames of a single wall (where ICP slides) are held by the odometry in the global optimisation,
-    #: not by a near-free edge. The defaults are the twins' odometry over one step (2 % of a 0.5 m move plus
-    #: its 1 % scale error, about 1.5 cm; 2 % of a 10 degree turn plus yaw drift, about 0.5 degrees); set
-    #: your robot's. 0 leaves the odometry out of the graph.
+    #: The wheel odometry's 1-sigma error over one step (metres, degrees). With an odometry prior,
+    #: ``multiway``'s pose graph joins consecutive frames by an edge of the odometry's motion with this
+    #: weight, and the guarded incremental variants (``fgr``, ``fgr_icp``, ``icp``, ``rgbd_odometry``) fuse
+    #: each accepted result with the prior by the two information matrices (``fuse_with_odometry``): the
+    #: points decide the motions they constrain well, the odometry those they leave weak. The defaults are the twins' odometry over one step (2 % of a
+    #: 0.5 m move plus its 1 % scale error, about 1.5 cm; 2 % of a 10 degree turn plus yaw drift, about 0.5
+    #: degrees); set your robot's. 0 leaves the odometry out (the prior then only seeds and guards).
     odometry_sigma_m: float = 0.015
     odometry_sigma_deg: float = 0.5
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
@@ -133,6 +135,54 @@ class StepReport:
     jump: bool = False
 
 
+def _hat(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _se3_jacobian(w: np.ndarray) -> np.ndarray:
+    """The V of SE(3)'s exponential, exp((w, v)) = [R(w), V(w) v]."""
+    theta = float(np.linalg.norm(w))
+    k = _hat(w)
+    if theta < 1e-9:
+        return np.eye(3) + k / 2
+    return np.eye(3) + (1 - np.cos(theta)) / theta ** 2 * k + (theta - np.sin(theta)) / theta ** 3 * k @ k
+
+
+def se3_log(pose: np.ndarray) -> np.ndarray:
+    """The twist (rotation vector, then translation) whose exponential is ``pose``."""
+    w = Rotation.from_matrix(pose[:3, :3]).as_rotvec()
+    return np.concatenate([w, np.linalg.solve(_se3_jacobian(w), pose[:3, 3])])
+
+
+def se3_exp(twist: np.ndarray) -> np.ndarray:
+    """The rigid motion of a twist (rotation vector, then translation), the inverse of ``se3_log``."""
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_rotvec(twist[:3]).as_matrix()
+    pose[:3, 3] = _se3_jacobian(twist[:3]) @ twist[3:]
+    return pose
+
+
+def odometry_information(sigma_m: float, sigma_deg: float) -> np.ndarray:
+    """The 6x6 information of one odometry step (rotation, then translation: Open3D's pose-graph order)."""
+    return np.diag([np.deg2rad(sigma_deg) ** -2] * 3 + [sigma_m ** -2] * 3)
+
+
+def fuse_with_odometry(pose: np.ndarray, information: np.ndarray, prior: np.ndarray, sigma_m: float,
+                       sigma_deg: float) -> np.ndarray:
+    """The pose that agrees best with a registration result and the odometry prior, each by its information.
+
+    ``information`` is the registration's (rotation, then translation, for a perturbation in the camera frame of
+    ``pose``); the prior's is one odometry step's, in the same frame. The points decide the directions they
+    constrain (thousands of correspondences against one wheel step), the odometry those they leave free:
+    sliding along a single wall, turning in front of a bare floor. One Gauss-Newton step of the two-term
+    least squares, exact to first order in their difference, which the guard keeps to centimetres.
+    """
+    odometry = odometry_information(sigma_m, sigma_deg)
+    disagreement = se3_log(np.linalg.inv(prior) @ pose)   # pose = prior exp(disagreement)
+    correction = -np.linalg.solve(information + odometry, odometry @ disagreement)
+    return pose @ se3_exp(correction)
+
+
 def pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """Translation (metres) and rotation (degrees) between two poses."""
     delta = np.linalg.inv(a) @ b
@@ -174,6 +224,11 @@ class Registrar:
         max_m, max_deg = self.max_jump(prior_name)
         ok = (fitness >= self.config.min_fitness and rmse <= self.config.max_rmse
               and jump_m <= max_m and jump_deg <= max_deg)
+        if ok and prior_name == "odometry" and self.fuses_odometry:
+            information = self._information(pose)
+            if information is not None:
+                pose = fuse_with_odometry(pose, information, prior, self.config.odometry_sigma_m,
+                                          self.config.odometry_sigma_deg)
         if ok or not self.guarded:
             return self._record(frame, pose, fitness, rmse, ok, None, start)
         log.debug("frame %d rejected (fitness %.2f, rmse %.3f, jump %.2f m %.1f deg): %s prior", frame.index,
@@ -189,6 +244,15 @@ class Registrar:
         if prior_name == "odometry":
             return self.config.max_jump_odometry_m, self.config.max_jump_odometry_deg
         return self.config.max_jump_m, self.config.max_jump_deg
+
+    @property
+    def fuses_odometry(self) -> bool:
+        """Whether accepted results are fused with an odometry prior (guarded incremental variants, sigmas set).
+
+        ``multiway`` weighs the odometry in its pose graph instead, and the unguarded ``fgr_seed`` is the
+        report's method as written.
+        """
+        return self.guarded and not self.batch and self.config.odometry_sigma_m > 0
 
     @property
     def failures(self) -> int:
@@ -209,6 +273,10 @@ class Registrar:
 
     def _register(self, frame: Frame, prior: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         raise NotImplementedError
+
+    def _information(self, pose: np.ndarray) -> np.ndarray | None:
+        """Hook: the 6x6 information of the last ``_register`` result at ``pose`` (camera frame), if known."""
+        return None
 
     def _accepted(self, frame: Frame, pose: np.ndarray, trusted: bool) -> None:
         """Hook: a pose for ``frame`` was decided (update local maps with it when ``trusted``)."""

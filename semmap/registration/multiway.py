@@ -15,7 +15,7 @@ import logging
 import numpy as np
 import open3d as o3d
 
-from semmap.registration.base import pose_difference
+from semmap.registration.base import odometry_information, pose_difference
 from semmap.registration.variants import MIN_POINTS, Icp, frame_cloud, icp
 
 log = logging.getLogger(__name__)
@@ -45,8 +45,8 @@ class Multiway(Icp):
         cfg = self.config
         if cfg.prior != "odometry" or cfg.odometry_sigma_m <= 0 or any(p is None for p in self._odometry):
             return []
-        info = np.diag([np.deg2rad(cfg.odometry_sigma_deg) ** -2] * 3 + [cfg.odometry_sigma_m ** -2] * 3)
-        odom = self._odometry   # Open3D's pose-graph information is ordered rotation, then translation
+        info = odometry_information(cfg.odometry_sigma_m, cfg.odometry_sigma_deg)
+        odom = self._odometry
         return [reg.PoseGraphEdge(i, i + 1, np.linalg.inv(odom[i + 1]) @ odom[i], info, uncertain=False)
                 for i in range(len(odom) - 1)]
 

@@ -19,6 +19,9 @@ log = logging.getLogger(__name__)
 reg = o3d.pipelines.registration
 #: Fewer points than this in a registration cloud make the step fail (fall back to the prior).
 MIN_POINTS = 300
+#: The point-to-plane residuals' standard deviation is taken as at least this (metres): a near-perfect fit of a
+#: few points must not outweigh the odometry in every direction.
+MIN_PLANE_SIGMA_M = 0.002
 
 
 def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
@@ -96,6 +99,32 @@ def evaluate(source, target, pose: np.ndarray, config: RegistrationConfig) -> tu
     return result.fitness, result.inlier_rmse
 
 
+def point_to_plane_information(source, target, pose: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
+    """The 6x6 information (rotation, then translation; camera frame of ``pose``) of ``source`` registered onto ``target``.
+
+    Each correspondence at the ICP distance constrains only the motion along the target's normal there, weighted
+    by the inverse variance of the point-to-plane residuals. Open3D's ``get_information_matrix_from_point_clouds``
+    is point-to-point: it lets every correspondence fix all three translations, so a single wall would look as
+    well constrained along itself as across it, and the fusion with odometry would not know where ICP slides.
+    On real walls the estimated normals' noise still gives the slide along them some information: a few
+    thousand noisy points can outweigh one odometry step there. Reporting weakly constrained motions as free
+    (Zhang et al.'s degeneracy-aware estimation, ICRA 2016: eigenvalues under 1 or 5 % of the largest) did not
+    lower the twins' ATE (miniroom:1-3, ``icp``: mean 0.130 and 0.139 m against 0.123 m without), so it is
+    not done. None with too few correspondences.
+    """
+    result = reg.evaluate_registration(source, target, config.icp_distance_voxels * config.voxel_size, pose)
+    pairs = np.asarray(result.correspondence_set)
+    if len(pairs) < MIN_POINTS or not target.has_normals():
+        return None
+    to_camera = np.linalg.inv(pose)
+    points = np.asarray(target.points)[pairs[:, 1]] @ to_camera[:3, :3].T + to_camera[:3, 3]
+    normals = np.asarray(target.normals)[pairs[:, 1]] @ to_camera[:3, :3].T
+    residuals = np.einsum("ij,ij->i", np.asarray(source.points)[pairs[:, 0]] - points, normals)
+    variance = max(float(np.mean(residuals ** 2)), MIN_PLANE_SIGMA_M ** 2)
+    jacobian = np.hstack([np.cross(points, normals), normals])
+    return jacobian.T @ jacobian / variance
+
+
 class GroundTruth(Registrar):
     """The frames' ground-truth poses."""
 
@@ -151,6 +180,7 @@ class LocalMapRegistrar(Registrar):
         super().__init__(config)
         self._recent: deque[o3d.geometry.PointCloud] = deque(maxlen=config.local_map_frames)
         self._source: o3d.geometry.PointCloud | None = None
+        self._target: o3d.geometry.PointCloud | None = None
 
     def _local_map(self) -> o3d.geometry.PointCloud:
         merged = o3d.geometry.PointCloud()
@@ -165,7 +195,11 @@ class LocalMapRegistrar(Registrar):
         target = self._local_map()
         if len(self._source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
             return None
+        self._target = target
         return self._solve(self._source, target, prior)
+
+    def _information(self, pose):
+        return point_to_plane_information(self._source, self._target, pose, self.config)
 
     def _solve(self, source, target, prior):
         raise NotImplementedError
@@ -257,6 +291,7 @@ class RgbdOdometry(Registrar):
         self._previous: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
         self._previous_pose = np.eye(4)
         self._current: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
+        self._target: o3d.geometry.PointCloud | None = None
 
     def _observe(self, frame: Frame) -> tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud]:
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
@@ -279,8 +314,11 @@ class RgbdOdometry(Registrar):
         if not ok:
             return None
         pose = last @ np.asarray(delta)
-        target = o3d.geometry.PointCloud(self._previous[1]).transform(last)
-        return (pose, *evaluate(self._current[1], target, pose, self.config))
+        self._target = o3d.geometry.PointCloud(self._previous[1]).transform(last)
+        return (pose, *evaluate(self._current[1], self._target, pose, self.config))
+
+    def _information(self, pose):
+        return point_to_plane_information(self._current[1], self._target, pose, self.config)
 
     def _accepted(self, frame, pose, trusted):
         """The next frame registers against this one, unless its pose is a guess: then the last trusted one."""
