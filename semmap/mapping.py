@@ -235,10 +235,11 @@ class WorldMap:
 
     def points(self) -> tuple[np.ndarray, np.ndarray]:
         """Averaged voxel positions (N, 3) and colours (N, 3, in [0, 1]) of voxels seen ``min_observations`` times."""
-        keep = np.flatnonzero(self._observations[:self.n_voxels] >= self.config.min_observations)
-        sums = self._sums[keep]
-        means = sums[:, :6] / sums[:, 6:]
-        return means[:, :3], np.clip(means[:, 3:], 0.0, 1.0)
+        sums = self._sums[:self.n_voxels]   # a view: a house's map holds millions of voxels
+        if self.config.min_observations > 1:
+            sums = sums[self._observations[:self.n_voxels] >= self.config.min_observations]
+        hits = sums[:, 6:]
+        return sums[:, :3] / hits, np.clip(sums[:, 3:6] / hits, 0.0, 1.0)
 
     def budgeted_points(self, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """At most ``point_budget`` of ``points()``: a random subset drawn by ``seed`` (kept in map order)."""
