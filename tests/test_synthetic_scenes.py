@@ -16,7 +16,7 @@ from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene, render_job, render_random_scenes
-from semmap.sources.synthetic.paths import FreeSpace, PathConfig, base_from_pose
+from semmap.sources.synthetic.paths import FloorView, FreeSpace, PathConfig, base_from_pose
 from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.sources.synthetic.scene import (
@@ -114,6 +114,48 @@ def test_smooth_path_is_continuous_and_free():
     assert len(path.base) >= 100 and steps.max() < 0.15
     assert np.abs(np.diff(np.unwrap(path.base[:, 2]))).max() < np.deg2rad(15)
     assert FreeSpace(scene, 0.25).is_free(path.base[:, :2]).mean() > 0.95
+
+
+def test_explore_path_sees_all_the_floor_with_the_active_paths_actions_and_stops_when_done():
+    scene, path = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=300)))
+    config = PathConfig(kind="explore")
+    steps = np.linalg.norm(np.diff(path.base[:, :2], axis=0), axis=1)
+    turns = np.abs(np.angle(np.exp(1j * np.diff(path.base[:, 2]))))
+    moved = steps > 1e-9
+    assert np.all(steps <= config.step + 1e-9) and moved.sum() >= 5
+    np.testing.assert_allclose(turns[~moved], np.deg2rad(config.turn_deg), atol=1e-9)   # one action per frame
+    assert np.all(turns[moved] < 1e-9)
+    free = FreeSpace(scene, config.robot_radius)
+    assert free.is_free(path.base[:, :2]).all()
+    view = FloorView(scene, free, config)
+    seen = np.zeros(free.free.size, bool)
+    for x, y, yaw in path.base:
+        seen[view.seen(np.array([x, y]), yaw)] = True
+    assert seen[~view.blocked.ravel()].mean() > 0.95
+    assert len(path.base) < 300   # no frontier left before the budget ran out
+
+
+def test_the_explorer_sees_over_low_furniture_but_not_through_tall_obstacles():
+    scene, _ = build_job_scene(RenderJob(path=PathConfig(max_frames=1)))
+    config = PathConfig(kind="explore", view_range=2.0, view_fov_deg=20.0)
+    free = FreeSpace(scene, config.robot_radius)
+    view = FloorView(scene, free, config)
+    tall = [o for o in scene.objects if o.centroid[2] + o.extent[2] / 2 > config.mount.height]
+    low = [o for o in scene.objects if o.centroid[2] + o.extent[2] / 2 <= config.mount.height]
+    def blocked(o):
+        return view.blocked[tuple(np.round((o.centroid[:2] - free.lo) / free.res).astype(int))]
+
+    assert all(blocked(o) for o in tall) and not all(blocked(o) for o in low)
+    view.blocked = np.zeros_like(view.blocked)
+    view.blocked[:, [0, -1]] = view.blocked[[0, -1], :] = True
+    middle = np.array(view.blocked.shape) // 2
+    xy = free.lo + middle * free.res
+    open_view = view.seen(xy, 0.0)
+    view.blocked[middle[0] + 10, :] = True   # a wall 0.5 m ahead (+x), across the whole room
+    walled = view.seen(xy, 0.0)
+    rows = np.unravel_index(walled, view.blocked.shape)[0]
+    assert rows.max() == middle[0] + 10 and len(walled) < len(open_view)
+    assert np.unravel_index(open_view, view.blocked.shape)[0].max() >= middle[0] + 35   # 2 m of 5 cm cells
 
 
 def test_odometry_starts_true_and_drifts(miniroom):

@@ -7,7 +7,10 @@ semmap's camera-to-world optical pose. Three kinds of path, as BenchBot's tasks 
 - ``active``: the student report's path: from the map's start pose a full 360 degree turn in 10 degree
   steps, then 0.5 m forward moves and 10 degree turns that explore the free space (one frame per action);
 - ``passive``: the ground-truth file's ``trajectory_poses``;
-- ``smooth``: a closed, smooth loop through the free space at constant speed, looking slightly inwards.
+- ``smooth``: a closed, smooth loop through the free space at constant speed, looking slightly inwards;
+- ``explore``: the active path's actions (the spin, 0.5 m moves, 10 degree turns) chosen by a coverage
+  explorer: the turn, or turn and step, that brings the most unseen floor into view per frame, and when
+  none brings enough, a drive to the nearest edge of the seen floor (Yamauchi's frontier exploration).
 
 Odometry integrates the true relative motions with a drift model (scale error, yaw bias and noise growing
 with the motion), starting from the true start pose, as BenchBot's dead-reckoning task gives it.
@@ -26,7 +29,7 @@ from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene
 
 log = logging.getLogger(__name__)
 
-PATH_KINDS = ("active", "passive", "smooth")
+PATH_KINDS = ("active", "passive", "smooth", "explore")
 #: Rotation taking optical-frame vectors (x right, y down, z forward) into the base frame (x fwd, y left, z up).
 R_BASE_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
@@ -72,6 +75,13 @@ class PathConfig:
     turn_deg: float = 10.0
     #: Smooth path: distance between frames, metres.
     spacing: float = 0.05
+    #: Explore path: what the explorer counts as seen: floor within this range (metres: the map's fusion
+    #: depth) and horizontal field of view (degrees; the Kinect's 640 px at 525 px focal see 62) with no
+    #: obstacle taller than the camera between; an action is worth taking while it brings at least
+    #: ``explore_min_gain_m2`` of unseen floor into view per frame.
+    view_range: float = 5.0
+    view_fov_deg: float = 60.0
+    explore_min_gain_m2: float = 0.5
     mount: MountConfig = field(default_factory=MountConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
 
@@ -144,8 +154,8 @@ class FreeSpace:
         n = max(int(np.ceil(np.linalg.norm(b - a) / (self.res / 2))), 1)
         return bool(np.all(self.is_free(a + (b - a) * np.linspace(0, 1, n + 1)[:, None])))
 
-    def shortest_loop(self, waypoints: np.ndarray) -> np.ndarray:
-        """A closed polyline of free cell centres visiting ``waypoints`` (free points) in order."""
+    def graph(self) -> sparse.csr_matrix:
+        """The free cells as an 8-connected grid graph (edge weights in cells), each edge once."""
         shape = self.free.shape
         ids = np.arange(self.free.size).reshape(shape)
 
@@ -153,17 +163,22 @@ class FreeSpace:
             return (slice(0, n - d), slice(d, n)) if d >= 0 else (slice(-d, n), slice(0, n + d))
 
         rows, cols, weights = [], [], []
-        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):  # 8-connected grid, each edge once
+        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
             (a0, b0), (a1, b1) = shifted(dx, shape[0]), shifted(dy, shape[1])
             both = self.free[a0, a1] & self.free[b0, b1]
             rows.append(ids[a0, a1][both])
             cols.append(ids[b0, b1][both])
             weights.append(np.full(int(both.sum()), np.hypot(dx, dy)))
-        graph = sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                                  shape=(self.free.size, self.free.size)).tocsr()
+        return sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                                 shape=(self.free.size, self.free.size)).tocsr()
+
+    def shortest_loop(self, waypoints: np.ndarray) -> np.ndarray:
+        """A closed polyline of free cell centres visiting ``waypoints`` (free points) in order."""
+        shape = self.free.shape
+        ids = np.arange(self.free.size).reshape(shape)
         cells = self._cell(waypoints)
         nodes = ids[cells[:, 0], cells[:, 1]]
-        _, pred = csgraph.dijkstra(graph, directed=False, indices=nodes, return_predecessors=True)
+        _, pred = csgraph.dijkstra(self.graph(), directed=False, indices=nodes, return_predecessors=True)
         loop: list[int] = []
         for k in range(len(nodes)):
             leg, node = [], nodes[(k + 1) % len(nodes)]
@@ -247,6 +262,167 @@ def active_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndarr
     return out
 
 
+class FloorView:
+    """Which floor cells a camera on the robot sees: within range and field of view, not behind tall obstacles.
+
+    The grid is ``FreeSpace``'s. Obstacles are the footprints of objects whose top is above the camera (walls
+    of the room shell included); lower furniture does not hide the floor beyond it, since the camera looks
+    over it. The cells of a blocking obstacle count as seen when a ray reaches them.
+    """
+
+    #: Rays per degree of the field of view, and ray samples per grid cell.
+    RAYS_PER_DEG = 1.0
+    SAMPLES_PER_CELL = 2
+
+    def __init__(self, scene: Scene, free: FreeSpace, config: PathConfig):
+        self.lo, self.res, self.shape = free.lo, free.res, free.free.shape
+        blocked = np.zeros(self.shape, bool)
+        for o in scene.objects:
+            if o.centroid[2] + o.extent[2] / 2 <= config.mount.height:
+                continue
+            i0 = np.floor((o.centroid[:2] - o.extent[:2] / 2 - self.lo) / self.res).astype(int)
+            i1 = np.ceil((o.centroid[:2] + o.extent[:2] / 2 - self.lo) / self.res).astype(int)
+            blocked[max(i0[0], 0):max(i1[0] + 1, 0), max(i0[1], 0):max(i1[1] + 1, 0)] = True
+        blocked[[0, -1], :] = True
+        blocked[:, [0, -1]] = True
+        self.blocked = blocked
+        self.range, self.fov = config.view_range, np.deg2rad(config.view_fov_deg)
+        n_rays = max(int(round(config.view_fov_deg * self.RAYS_PER_DEG)), 2)
+        self._angles = np.linspace(-self.fov / 2, self.fov / 2, n_rays)
+        self._radii = np.arange(1, int(self.range / self.res * self.SAMPLES_PER_CELL) + 1) * (
+            self.res / self.SAMPLES_PER_CELL)
+
+    def seen(self, xy: np.ndarray, yaw: float) -> np.ndarray:
+        """Flat indices of the cells seen from ``xy`` looking along ``yaw``."""
+        angles = yaw + self._angles
+        points = xy + self._radii[None, :, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)[:, None, :]
+        cells = np.round((points - self.lo) / self.res).astype(int)
+        inside = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=2)
+        cells = np.clip(cells, 0, np.array(self.shape) - 1)
+        hit = self.blocked[cells[..., 0], cells[..., 1]] | ~inside
+        # a ray sees up to and including its first blocked sample
+        visible = np.cumsum(hit, axis=1) - hit < 1
+        visible &= inside
+        return np.unique(np.ravel_multi_index((cells[..., 0][visible], cells[..., 1][visible]), self.shape))
+
+
+#: The explorer drives on while its route's heading is within this many turn steps of its own.
+ROUTE_TOLERANCE_TURNS = 1.5
+
+
+def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndarray:
+    """Base poses of a frontier explorer with the active path's actions (one frame per action).
+
+    After the active path's spin, each decision weighs every heading ``k`` turn steps away: turning there and
+    looking, or turning there and stepping ``step`` forward, by the unseen floor (``FloorView``) it brings into
+    view per frame it costs. The best of them is taken while it brings at least ``explore_min_gain_m2`` a
+    frame. Otherwise the robot drives along the shortest free route to the nearest frontier (a free cell
+    beside unseen floor, not one it has stood near without gain: Yamauchi's frontier exploration), turning
+    towards the route first, and weighs again. It stops when no frontier is left, or at ``max_frames``. It
+    uses the scene's free space as its map, as the active path's collision checks do, and knows nothing about
+    the objects: it covers floor.
+    """
+    free = FreeSpace(scene, config.robot_radius)
+    view = FloorView(scene, free, config)
+    turn = np.deg2rad(config.turn_deg)
+    n_dirs = int(round(2 * np.pi / turn))
+    pose = np.array(start, float)
+    if not free.is_free(pose[:2])[0]:
+        pose[:2] = free.snap(pose[:2])[0]
+        log.warning("start pose is not in free space; moved to %s", np.round(pose[:2], 2))
+    seen = np.zeros(free.free.size, bool)
+    poses: list[np.ndarray] = []
+
+    def record() -> None:
+        poses.append(pose.copy())
+        seen[view.seen(pose[:2], pose[2])] = True
+
+    record()
+    for _ in range(n_dirs):
+        pose[2] += turn
+        record()
+    graph = free.graph()
+    floor = ~view.blocked.ravel()
+    exhausted = np.zeros(free.free.size, bool)   # frontier cells that gave nothing worth a turn when reached
+    cell_xy = free.lo + np.array(np.unravel_index(np.arange(free.free.size), free.free.shape)).T * free.res
+    turns = np.arange(-(n_dirs // 2) + 1, n_dirs // 2 + 1)
+
+    def turn_by(steps: int) -> None:
+        for _ in range(abs(steps)):
+            if len(poses) >= config.max_frames:
+                return
+            pose[2] += np.sign(steps) * turn
+            record()
+
+    def gain(cells: np.ndarray) -> float:
+        return np.count_nonzero(~seen[cells] & floor[cells]) * free.res ** 2
+
+    while len(poses) < config.max_frames:
+        # each action's unseen floor per frame it costs: turn k steps and look, or turn k steps and step forward
+        best_rate, best_action = 0.0, None
+        for k in turns:
+            heading = pose[2] + k * turn
+            look = gain(view.seen(pose[:2], heading)) if k else 0.0
+            if k and look / abs(k) > best_rate:
+                best_rate, best_action = look / abs(k), (int(k), False)
+            ahead = pose[:2] + config.step * np.array([np.cos(heading), np.sin(heading)])
+            if free.segment_free(pose[:2], ahead):
+                walk = gain(np.union1d(view.seen(pose[:2], heading), view.seen(ahead, heading))) if k else gain(
+                    view.seen(ahead, heading))
+                if walk / (abs(k) + 1) > best_rate:
+                    best_rate, best_action = walk / (abs(k) + 1), (int(k), True)
+        if best_action is not None and best_rate >= config.explore_min_gain_m2:
+            k, walk = best_action
+            turn_by(k)
+            if walk and len(poses) < config.max_frames:
+                pose[:2] += config.step * np.array([np.cos(pose[2]), np.sin(pose[2])])
+                record()
+            continue
+        exhausted |= np.linalg.norm(cell_xy - pose[:2], axis=1) <= config.step
+        route = _route_to_frontier(free, graph, seen & ~exhausted, floor & ~seen, pose[:2])
+        if route is None:
+            log.info("explore path: no frontier left after %d frames", len(poses))
+            break
+        reach = np.flatnonzero(np.linalg.norm(route - pose[:2], axis=1) <= config.step)
+        target = next((route[j] for j in reach[::-1] if j and free.segment_free(pose[:2], route[j])), route[1])
+        heading = np.arctan2(target[1] - pose[1], target[0] - pose[0])
+        error = np.arctan2(np.sin(heading - pose[2]), np.cos(heading - pose[2]))
+        if abs(error) > ROUTE_TOLERANCE_TURNS * turn:
+            turn_by(int(np.round(error / turn)))
+            continue
+        move = min(config.step, float(np.linalg.norm(target - pose[:2])))
+        goal = pose[:2] + move * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        if not free.segment_free(pose[:2], goal):
+            goal = target   # the route is free where the heading, off by up to the tolerance, is not
+            if not free.segment_free(pose[:2], goal):   # the robot stands off the grid's free cells
+                goal = route[1]
+        pose[:2] = goal
+        record()
+    out = np.array(poses[: config.max_frames])
+    out[:, 2] = np.arctan2(np.sin(out[:, 2]), np.cos(out[:, 2]))
+    return out
+
+
+def _route_to_frontier(free: FreeSpace, graph: sparse.csr_matrix, candidates: np.ndarray, unseen: np.ndarray,
+                       xy: np.ndarray) -> np.ndarray | None:
+    """Free cell centres (M, 2) from ``xy`` to the nearest frontier: a free ``candidates`` cell beside ``unseen`` floor."""
+    shape = free.free.shape
+    beside = ndimage.binary_dilation(unseen.reshape(shape), np.ones((3, 3), bool))
+    frontier = (free.free & candidates.reshape(shape) & beside).ravel()
+    start = np.ravel_multi_index(tuple(free._cell(xy)[0]), shape)
+    dist, pred = csgraph.dijkstra(graph, directed=False, indices=start, return_predecessors=True)
+    dist[~frontier] = np.inf
+    dist[start] = np.inf
+    goal = int(np.argmin(dist))
+    if not np.isfinite(dist[goal]):
+        return None
+    route = [goal]
+    while route[-1] != start:
+        route.append(int(pred[route[-1]]))
+    idx = np.array(np.unravel_index(np.array(route[::-1]), shape)).T
+    return free.lo + idx * free.res
+
+
 def passive_path(scene: Scene, config: PathConfig) -> np.ndarray:
     """Base poses from the ground truth's ``trajectory_poses`` (yaw only; capped at ``max_frames``)."""
     traj = scene.ground_truth.trajectory_poses
@@ -315,7 +491,7 @@ def plan_path(scene: Scene, config: PathConfig, seed: int = 0) -> RobotPath:
     else:
         if start is None:
             start = np.r_[FreeSpace(scene, config.robot_radius).snap((scene.room_min + scene.room_max) / 2)[0], 0.0]
-        base = active_path(scene, config, start)
+        base = (explore_path if config.kind == "explore" else active_path)(scene, config, start)
     odom = odometry(base, config.odometry, np.random.default_rng([seed, 7]))
     cams = np.array([camera_pose(b, config.mount) for b in base])
     odom_cams = np.array([camera_pose(b, config.mount) for b in odom])
