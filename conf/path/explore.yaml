@@ -3,9 +3,9 @@
 # view_range and view_fov_deg) into view per frame; when none brings explore_min_gain_m2 (m^2 a frame), it
 # drives to the nearest edge of the seen floor. It stops when the floor is covered, or at max_frames.
 kind: explore
-max_frames: 300
+max_frames: 1000
 step: 0.5
 turn_deg: 10.0
-view_range: 5.0
+view_range: 4.0
 view_fov_deg: 60.0
 explore_min_gain_m2: 0.5
