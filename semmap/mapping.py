@@ -7,9 +7,9 @@ the number of frames: fusing a path twice over leaves the map's size as it was.
 
 Why this structure: a frame's points are first reduced to the frame's own unique voxels (one sort of their
 packed int64 keys, one key per run of equal keys along an image row), so everything after touches each
-voxel once per frame and costs what the frame costs, whatever the map's size. Those keys are looked up in, and new ones added to, a vectorised open-addressing
-hash table (``VoxelIndex``: numpy arrays, linear probing, one numpy pass per probe round, never a Python loop
-over points) that maps a voxel to its slot in the per-voxel sums. Open3D's CPU ``o3d.core.HashMap`` was
+voxel once per frame and costs what the frame costs, whatever the map's size. Those keys are looked up in,
+and new ones added to, a vectorised open-addressing hash table (``VoxelIndex``: numpy arrays, linear
+probing, one numpy pass per probe round, never a Python loop over points) that maps a voxel to its slot in the per-voxel sums. Open3D's CPU ``o3d.core.HashMap`` was
 measured first on the same key sequences (miniroom:1, 640x480, about 34,000 unique voxels a frame): 18 ms a
 frame single-threaded and 40 ms when the 2 cores are shared, against 6.5 and 8.6 ms for the numpy table, and
 it degrades badly on packed int64 keys (3 s for 300,000 look-ups); a sorted key array would need O(map)

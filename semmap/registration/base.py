@@ -86,9 +86,10 @@ class RegistrationConfig:
     #: ``multiway``'s pose graph joins consecutive frames by an edge of the odometry's motion with this
     #: weight, and the guarded incremental variants (``fgr``, ``fgr_icp``, ``icp``, ``rgbd_odometry``) fuse
     #: each accepted result with the prior by the two information matrices (``fuse_with_odometry``): the
-    #: points decide the motions they constrain well, the odometry those they leave weak. The defaults are the twins' odometry over one step (2 % of a
-    #: 0.5 m move plus its 1 % scale error, about 1.5 cm; 2 % of a 10 degree turn plus yaw drift, about 0.5
-    #: degrees); set your robot's. 0 leaves the odometry out (the prior then only seeds and guards).
+    #: points decide the motions they constrain well, the odometry those they leave weak. The defaults are
+    #: the twins' odometry over one step (2 % of a 0.5 m move plus its 1 % scale error, about 1.5 cm; 2 % of
+    #: a 10 degree turn plus yaw drift, about 0.5 degrees); set your robot's. 0 leaves the odometry out (the
+    #: prior then only seeds and guards).
     odometry_sigma_m: float = 0.015
     odometry_sigma_deg: float = 0.5
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
@@ -173,9 +174,10 @@ def fuse_with_odometry(pose: np.ndarray, information: np.ndarray, prior: np.ndar
 
     ``information`` is the registration's (rotation, then translation, for a perturbation in the camera frame of
     ``pose``); the prior's is one odometry step's, in the same frame. The points decide the directions they
-    constrain (thousands of correspondences against one wheel step), the odometry those they leave free:
-    sliding along a single wall, turning in front of a bare floor. One Gauss-Newton step of the two-term
-    least squares, exact to first order in their difference, which the guard keeps to centimetres.
+    constrain (thousands of correspondences against one wheel step), the odometry those they leave free,
+    such as the slide along an ideal single wall (on real walls normal noise constrains it a little: see
+    ``variants.point_to_plane_information``). One Gauss-Newton step of the two-term least squares, exact to
+    first order in their difference, which the guard keeps to centimetres.
     """
     odometry = odometry_information(sigma_m, sigma_deg)
     disagreement = se3_log(np.linalg.inv(prior) @ pose)   # pose = prior exp(disagreement)

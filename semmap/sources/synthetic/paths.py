@@ -2,7 +2,7 @@
 
 The robot moves on the floor: a base pose is (x, y, yaw) in the world frame (base x forward, y left, z up).
 The camera is mounted on the base at a configurable height, forward offset and downward pitch; its pose is
-semmap's camera-to-world optical pose. Three kinds of path, as BenchBot's tasks drive:
+semmap's camera-to-world optical pose. Four kinds of path:
 
 - ``active``: the student report's path: from the map's start pose a full 360 degree turn in 10 degree
   steps, then 0.5 m forward moves and 10 degree turns that explore the free space (one frame per action);
@@ -119,21 +119,27 @@ def base_from_pose(pose: np.ndarray) -> np.ndarray:
     return np.array([pose[0, 3], pose[1, 3], np.arctan2(pose[1, 0], pose[0, 0])])
 
 
+def footprints(objects, lo: np.ndarray, res: float, shape) -> np.ndarray:
+    """A grid (cells of ``res`` from ``lo``) marking the objects' axis-aligned footprints and the room's edge."""
+    grid = np.zeros(shape, dtype=bool)
+    for o in objects:
+        i0 = np.floor((o.centroid[:2] - o.extent[:2] / 2 - lo) / res).astype(int)
+        i1 = np.ceil((o.centroid[:2] + o.extent[:2] / 2 - lo) / res).astype(int)
+        grid[max(i0[0], 0):max(i1[0] + 1, 0), max(i0[1], 0):max(i1[1] + 1, 0)] = True
+    grid[[0, -1], :] = True
+    grid[:, [0, -1]] = True
+    return grid
+
+
 class FreeSpace:
     """Where the robot's centre may be: inside the room, at least ``radius`` from every obstacle footprint."""
 
     def __init__(self, scene: Scene, radius: float, resolution: float = 0.05):
         self.lo, self.res = scene.room_min, resolution
         shape = np.ceil((scene.room_max - scene.room_min) / resolution).astype(int) + 1
-        occupied = np.zeros(shape, dtype=bool)
-        for o in scene.objects:
-            if o.kind == KIND_CLUTTER and o.extent[2] < 0.03:  # rugs can be driven over
-                continue
-            i0 = np.floor((o.centroid[:2] - o.extent[:2] / 2 - self.lo) / resolution).astype(int)
-            i1 = np.ceil((o.centroid[:2] + o.extent[:2] / 2 - self.lo) / resolution).astype(int)
-            occupied[max(i0[0], 0):max(i1[0] + 1, 0), max(i0[1], 0):max(i1[1] + 1, 0)] = True
-        occupied[[0, -1], :] = True
-        occupied[:, [0, -1]] = True
+        # rugs can be driven over
+        occupied = footprints([o for o in scene.objects if not (o.kind == KIND_CLUTTER and o.extent[2] < 0.03)],
+                              self.lo, resolution, shape)
         self.distance, self.nearest = ndimage.distance_transform_edt(~occupied, return_indices=True)
         self.distance *= resolution
         self.radius = radius
@@ -277,16 +283,8 @@ class FloorView:
 
     def __init__(self, scene: Scene, free: FreeSpace, config: PathConfig):
         self.lo, self.res, self.shape = free.lo, free.res, free.free.shape
-        blocked = np.zeros(self.shape, bool)
-        for o in scene.objects:
-            if o.centroid[2] + o.extent[2] / 2 <= config.mount.height:
-                continue
-            i0 = np.floor((o.centroid[:2] - o.extent[:2] / 2 - self.lo) / self.res).astype(int)
-            i1 = np.ceil((o.centroid[:2] + o.extent[:2] / 2 - self.lo) / self.res).astype(int)
-            blocked[max(i0[0], 0):max(i1[0] + 1, 0), max(i0[1], 0):max(i1[1] + 1, 0)] = True
-        blocked[[0, -1], :] = True
-        blocked[:, [0, -1]] = True
-        self.blocked = blocked
+        self.blocked = footprints([o for o in scene.objects if o.centroid[2] + o.extent[2] / 2 > config.mount.height],
+                                  self.lo, self.res, self.shape)
         self.range, self.fov = config.view_range, np.deg2rad(config.view_fov_deg)
         n_rays = max(int(round(config.view_fov_deg * self.RAYS_PER_DEG)), 2)
         self._angles = np.linspace(-self.fov / 2, self.fov / 2, n_rays)
