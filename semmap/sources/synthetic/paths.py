@@ -220,10 +220,8 @@ class FreeSpace:
         return np.array(out)
 
 
-def active_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndarray:
-    """Base poses of the report's active path: a 360 degree spin, then greedy exploration of free space."""
-    free = FreeSpace(scene, config.robot_radius)
-    turn = np.deg2rad(config.turn_deg)
+def spin(free: FreeSpace, start: np.ndarray, turn: float) -> list[np.ndarray]:
+    """The paths' opening: the start pose (moved into free space if need be), then a full turn in ``turn`` steps."""
     pose = np.array(start, float)
     if not free.is_free(pose[:2])[0]:
         pose[:2] = free.snap(pose[:2])[0]
@@ -232,6 +230,15 @@ def active_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndarr
     for _ in range(int(round(2 * np.pi / turn))):
         pose[2] += turn
         poses.append(pose.copy())
+    return poses
+
+
+def active_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndarray:
+    """Base poses of the report's active path: a 360 degree spin, then greedy exploration of free space."""
+    free = FreeSpace(scene, config.robot_radius)
+    turn = np.deg2rad(config.turn_deg)
+    poses = spin(free, start, turn)
+    pose = poses[-1].copy()
     visits: dict[tuple[int, int], int] = {}
 
     def cell(xy):
@@ -325,21 +332,16 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
     view = FloorView(scene, free, config)
     turn = np.deg2rad(config.turn_deg)
     n_dirs = int(round(2 * np.pi / turn))
-    pose = np.array(start, float)
-    if not free.is_free(pose[:2])[0]:
-        pose[:2] = free.snap(pose[:2])[0]
-        log.warning("start pose is not in free space; moved to %s", np.round(pose[:2], 2))
+    poses = spin(free, start, turn)
+    pose = poses[-1].copy()
     seen = np.zeros(free.free.size, bool)
-    poses: list[np.ndarray] = []
+    for x, y, yaw in poses:
+        seen[view.seen(np.array([x, y]), yaw)] = True
 
     def record() -> None:
         poses.append(pose.copy())
         seen[view.seen(pose[:2], pose[2])] = True
 
-    record()
-    for _ in range(n_dirs):
-        pose[2] += turn
-        record()
     graph = free.graph()
     floor = ~view.blocked.ravel()
     exhausted = np.zeros(free.free.size, bool)   # frontier cells that gave nothing worth a turn when reached
@@ -361,13 +363,14 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
         best_rate, best_action = 0.0, None
         for k in turns:
             heading = pose[2] + k * turn
-            look = gain(view.seen(pose[:2], heading)) if k else 0.0
+            here = view.seen(pose[:2], heading) if k else None   # nothing new where the robot looks now
+            look = gain(here) if k else 0.0
             if k and look / abs(k) > best_rate:
                 best_rate, best_action = look / abs(k), (int(k), False)
             ahead = pose[:2] + config.step * np.array([np.cos(heading), np.sin(heading)])
             if free.segment_free(pose[:2], ahead):
-                walk = gain(np.union1d(view.seen(pose[:2], heading), view.seen(ahead, heading))) if k else gain(
-                    view.seen(ahead, heading))
+                there = view.seen(ahead, heading)
+                walk = gain(there if here is None else np.union1d(here, there))
                 if walk / (abs(k) + 1) > best_rate:
                     best_rate, best_action = walk / (abs(k) + 1), (int(k), True)
         if best_action is not None and best_rate >= config.explore_min_gain_m2:
