@@ -4,7 +4,8 @@ For every layout seed a random room (``semmap.sources.synthetic.random_scene``) 
 path with the Kinect-like noisy sensor and fused with ground-truth poses into a ``WorldMap``, as the pipeline
 would: every ``--frame-step``-th frame. To save time the camera renders at 320x240 (half focal length) and the
 map lifts every pixel (``stride=1``), which gives the same pixel rays as the pipeline's 640x480 at stride 2.
-Each map is cached as ``<cache>/random_<seed>.npz`` (points, colours), so reruns only retrain.
+Each map is cached as ``<cache>/random_v<LAYOUT_VERSION>_<seed>.npz`` (points, colours), so reruns only retrain
+and a change of the random layouts never reads a stale map.
 
 The rooms' clouds go through exactly ``detect``'s segmentation (``semmap.detection.geometric.segment``); each
 cluster is labelled with the class of the GT box its cuboid overlaps most (3D IoU above ``--label-iou``), else
@@ -37,7 +38,7 @@ from semmap.evaluation.omq import box_overlaps
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
-from semmap.sources.synthetic.random_scene import random_ground_truth
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, random_ground_truth
 from semmap.sources.synthetic.render import SensorConfig
 
 log = logging.getLogger("train_geometric")
@@ -61,7 +62,7 @@ def parse_seeds(text: str) -> list[int]:
 def room_map(seed: int, cache: Path, frame_step: int) -> tuple[np.ndarray, np.ndarray, float]:
     """The fused map points and colours of random room ``seed`` (rendered once, then read from ``cache``), and
     the seconds spent rendering and fusing it now (0 when it came from the cache)."""
-    file = cache / f"random_{seed:05d}.npz"
+    file = cache / f"random_v{LAYOUT_VERSION}_{seed:05d}.npz"
     if file.exists():
         with np.load(file) as data:
             return data["points"].astype(float), data["colors"].astype(float) / 255.0, 0.0

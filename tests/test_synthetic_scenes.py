@@ -330,6 +330,22 @@ def test_random_rooms_differ_by_seed_cover_all_classes_and_never_copy_a_twin():
     assert again.classes == rooms[3].classes and np.array_equal(again.centroids, rooms[3].centroids)
 
 
+def test_random_rooms_draw_the_low_and_raised_objects_benchbot_has():
+    """BenchBot's maps hold seat-height chairs, coffee tables, toilet bowls, and TVs, plants and basin sinks
+    above the floor; the random layouts must draw each of these, not only floor-standing catalogue sizes."""
+    objects = [(c, cen[2] - ext[2] / 2, ext[2]) for r in (random_ground_truth(s) for s in range(60))
+               for c, cen, ext in zip(r.classes, r.centroids, r.extents)]
+
+    def some(cls, test):
+        return any(c == cls and test(z0, h) for c, z0, h in objects)
+
+    assert some("chair", lambda z0, h: h < 0.6) and some("chair", lambda z0, h: h > 0.75)
+    assert some("table", lambda z0, h: h < 0.4) and some("toilet", lambda z0, h: h < 0.5)
+    for cls in ("tv", "potted plant"):
+        assert some(cls, lambda z0, h: z0 > 0.3) and some(cls, lambda z0, h: z0 == 0.0)
+    assert some("sink", lambda z0, h: z0 > 0.7 and h < 0.3) and some("sink", lambda z0, h: z0 == 0.0)
+
+
 def test_random_room_renders_like_a_twin(tmp_path):
     job = RenderJob(scene=SceneSpec(name="random_5", kind="random", layout_seed=5), path=PathConfig(max_frames=3),
                     sensor=SMALL, out=str(tmp_path / "r"))

@@ -191,7 +191,7 @@ def test_typical_extents_are_plausible_and_buildable():
             extent = typical_extent(name, rng)
             assert extent.shape == (3,) and np.all(extent > 0.005) and np.all(extent < 2.5), (name, extent)
             if name == "chair":
-                assert 0.6 <= extent[2] <= 1.3
+                assert 0.38 <= extent[2] <= 1.3   # stools and seat-height boxes, as in BenchBot's maps
             if name in ("cup", "apple", "orange", "fork", "mouse", "cell phone"):
                 assert extent.max() < 0.25
             if name in ("bed", "couch", "refrigerator"):

@@ -2,8 +2,11 @@
 
 A random layout is written as a BenchBot ground-truth map (environment ``random:<seed>``), so everything
 downstream (scene dressing, rendering, OMQ) treats it exactly like a twin. Furniture stands on the floor
-against the walls or in the room; small objects stand on furniture tops or on the floor; objects placed
-above the floor with nothing below get supports from the scene dresser, as in the twins.
+against the walls or in the room (TVs and small plants also on tops, basin sinks at counter height); small
+objects stand on furniture tops or on the floor; objects placed above the floor with nothing below get
+supports from the scene dresser, as in the twins. Version 2 (2026-12-14) widened the sizes and placements to
+cover the per-class statistics of BenchBot's ground truths (low chairs, stools, coffee tables and toilet bowls;
+TVs, plants and basins above the floor), which version 1 never drew; no twin layout is reused.
 """
 
 from __future__ import annotations
@@ -23,6 +26,10 @@ SMALL = tuple(c for c in DEFAULT_CLASS_LIST[:-1] if c not in FURNITURE)
 TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "banana", "apple", "orange", "cake",
             "mouse", "keyboard", "laptop", "cell phone", "book", "clock", "microwave", "toaster", "tv",
             "potted plant")
+#: Furniture classes that may stand on a top instead of the floor (BenchBot's TVs and most of its plants do).
+RAISED = ("tv", "potted plant")
+#: Bumped whenever the layouts a seed gives change, so caches of rendered rooms are keyed by it.
+LAYOUT_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,8 @@ class RandomRoomConfig:
     max_small: int = 16
     #: Share of small objects placed at counter/shelf height with nothing below (the dresser adds supports).
     floating_share: float = 0.3
+    #: Share of TVs and potted plants under 0.8 m that stand on a table top or at counter height, not the floor.
+    raised_share: float = 0.5
 
 
 def _free(box_lo, box_hi, placed, pad) -> bool:
@@ -71,30 +80,39 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
                 return True
         return False
 
+    def along_wall(cls, ext, z0):
+        """Place within 0.6 m of a random wall at height ``z0`` (the dresser adds a support if nothing is below)."""
+        wall = int(rng.integers(4))
+        band_lo, band_hi = lo.copy(), hi.copy()
+        axis = wall % 2
+        if wall >= 2:
+            band_lo[axis] = hi[axis] - 0.6
+        else:
+            band_hi[axis] = lo[axis] + 0.6
+        return place(cls, ext, z0, band_lo, band_hi)
+
+    raised = []                                   # furniture-class objects that stand on a top, placed below
     for _ in range(int(rng.integers(config.min_furniture, config.max_furniture + 1))):
         cls = str(rng.choice(FURNITURE))
         ext = typical_extent(cls, rng)
         if rng.random() < 0.5:  # swap footprint axes
             ext = ext[[1, 0, 2]]
-        place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
+        if cls in RAISED and ext[2] < 0.8 and rng.random() < config.raised_share:
+            raised.append((cls, ext))
+        elif cls == "sink" and ext[2] < 0.5:      # a basin sits in a counter
+            along_wall(cls, ext, float(rng.uniform(0.75, 0.92)))
+        else:
+            place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
     tops = [(c, e) for c, e, k in zip(centroids, extents, classes) if k in ("table", "sink") and e[2] < 1.2]
-    for _ in range(int(rng.integers(config.min_small, config.max_small + 1))):
-        cls = str(rng.choice(SMALL))
-        ext = typical_extent(cls, rng)
+    smalls = [(str(c), None) for c in rng.choice(SMALL, int(rng.integers(config.min_small, config.max_small + 1)))]
+    for cls, ext in raised + smalls:
+        ext = typical_extent(cls, rng) if ext is None else ext
         r = rng.random()
         if tops and cls in TABLETOP and r < 0.5:
             c, e = tops[int(rng.integers(len(tops)))]
             place(cls, ext, c[2] + e[2] / 2, c[:2] - e[:2] / 2, c[:2] + e[:2] / 2)
-        elif r < 0.5 + config.floating_share:
-            z0 = float(rng.choice([0.45, 0.75, 0.9, 1.2, 1.5]))
-            wall = int(rng.integers(4))
-            band_lo, band_hi = lo.copy(), hi.copy()
-            axis, at_hi = wall % 2, wall >= 2
-            if at_hi:
-                band_lo[axis] = hi[axis] - 0.6
-            else:
-                band_hi[axis] = lo[axis] + 0.6
-            place(cls, ext, z0, band_lo, band_hi)
+        elif r < 0.5 + config.floating_share or cls in RAISED:
+            along_wall(cls, ext, float(rng.choice([0.45, 0.75, 0.9, 1.2, 1.5])))
         else:
             place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
     yaw = rng.uniform(-np.pi, np.pi)

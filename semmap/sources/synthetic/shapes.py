@@ -1492,9 +1492,11 @@ def clutter_mesh(kind: str, extent, rng: np.random.Generator, facing: int = 0) -
 
 
 #: Plausible (min, max) full extents (depth, width, height) per class, front at +x, from BenchBot's maps and
-#: catalogue furniture; some classes have two variants (open / closed laptop, standing / sitting person).
+#: catalogue furniture; some classes have two variants (open / closed laptop, standing / sitting person, chair /
+#: stool, dining / coffee table, whole toilet / bowl only). The ranges cover the per-class sizes in BenchBot's
+#: ground truths (widened 2026-12-14: chairs and toilets lower, tables 0.3-0.92 m, TVs and bottles smaller).
 _TYPICAL: dict[str, tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]] = {
-    "bottle": (((0.06, 0.06, 0.18), (0.11, 0.11, 0.35)),),
+    "bottle": (((0.06, 0.06, 0.13), (0.11, 0.11, 0.4)),),
     "cup": (((0.07, 0.07, 0.08), (0.1, 0.1, 0.12)), ((0.1, 0.07, 0.08), (0.13, 0.1, 0.12))),
     "knife": (((0.18, 0.02, 0.012), (0.32, 0.045, 0.025)),),
     "bowl": (((0.12, 0.12, 0.05), (0.3, 0.3, 0.12)),),
@@ -1512,12 +1514,12 @@ _TYPICAL: dict[str, tuple[tuple[tuple[float, float, float], tuple[float, float, 
     "cell phone": (((0.13, 0.06, 0.007), (0.17, 0.085, 0.012)),),
     "book": (((0.15, 0.2, 0.015), (0.23, 0.3, 0.06)), ((0.02, 0.15, 0.2), (0.06, 0.23, 0.3))),
     "clock": (((0.03, 0.2, 0.2), (0.07, 0.4, 0.4)), ((0.06, 0.1, 0.1), (0.1, 0.2, 0.2))),
-    "chair": (((0.45, 0.42, 0.75), (0.65, 0.6, 1.1)),),
-    "table": (((0.6, 0.8, 0.7), (1.0, 1.8, 0.78)), ((0.5, 0.8, 0.4), (0.7, 1.3, 0.5))),
+    "chair": (((0.45, 0.42, 0.75), (0.65, 0.6, 1.3)), ((0.4, 0.4, 0.38), (0.6, 0.6, 0.6))),
+    "table": (((0.6, 0.8, 0.7), (1.0, 1.8, 0.92)), ((0.4, 0.6, 0.3), (0.9, 1.3, 0.5))),
     "couch": (((0.8, 1.4, 0.75), (1.0, 2.4, 0.95)),),
     "bed": (((1.9, 0.9, 0.7), (2.2, 1.9, 1.2)),),
-    "toilet": (((0.6, 0.35, 0.7), (0.75, 0.45, 0.85)),),
-    "tv": (((0.05, 0.6, 0.35), (0.25, 1.6, 1.0)),),
+    "toilet": (((0.6, 0.35, 0.7), (0.75, 0.45, 0.85)), ((0.45, 0.35, 0.26), (0.7, 0.45, 0.45))),
+    "tv": (((0.05, 0.45, 0.25), (0.25, 1.6, 1.0)),),
     "microwave": (((0.33, 0.45, 0.26), (0.42, 0.55, 0.32)),),
     "toaster": (((0.15, 0.25, 0.17), (0.2, 0.32, 0.22)),),
     "refrigerator": (((0.65, 0.6, 1.6), (0.85, 0.95, 1.95)),),
