@@ -2,7 +2,7 @@
 
 The rooms are the fused maps of ``experiments/train_geometric.py`` (its ``room_map``: the active path, the
 Kinect-like noisy sensor, every ``--frame-step``-th frame fused with ground-truth poses; cached as
-``<cache>/random_<seed>.npz``, rendered when missing) with their layouts' ground truth
+``<cache>/random_v<LAYOUT_VERSION>_<seed>.npz``, rendered when missing) with their layouts' ground truth
 (``random_ground_truth``). A GT object with fewer than ``--min-gt-points`` map points inside its box was never
 seen and is left out of the targets. Three disjoint seed ranges: ``--train-seeds`` for the network,
 ``--val-seeds`` to fit the calibration and pick the peak threshold, ``--held-seeds`` only to report.
@@ -18,7 +18,7 @@ mean validation OMQ is kept. The held-out rooms are then scored with OMQ as ``de
 500,000, calibrated labels), and the weights, a note (``.md``) and the training log are written beside each
 other (default ``semmap/data/weights/bev.pt``).
 
-    python experiments/train_detector.py                          # the bundled weights (35-60 min)
+    python experiments/train_detector.py                          # the bundled weights (about 1 h)
     python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
 """
 
@@ -194,8 +194,8 @@ def evaluate(model, rooms: list[Room], labels: str = "calibrated", detect=detect
 
 def add_room_arguments(parser: argparse.ArgumentParser, out: Path) -> None:
     """The options every learned detector's training shares: room seeds, the room cache, the weights file."""
-    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1064"))
-    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1065-1074"))
+    parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1299"))
+    parser.add_argument("--val-seeds", type=parse_seeds, default=parse_seeds("1300-1319"))
     parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
     parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
     parser.add_argument("--out", type=Path, default=out)
@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--detector", default="bev", choices=["bev"])
     add_room_arguments(parser, bundled_weights_path())
-    parser.add_argument("--epochs", type=int, default=100, help="passes over the training rooms")
+    parser.add_argument("--epochs", type=int, default=25, help="passes over the training rooms")
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--weight-decay", type=float, default=1e-4)
     parser.add_argument("--reg-weight", type=float, default=1.0)
