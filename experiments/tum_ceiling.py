@@ -32,7 +32,6 @@ from semmap.sources.spec import SceneSpec
 from semmap.tables import markdown
 from semmap.types import Trajectory
 
-log = logging.getLogger("tum_ceiling")
 reg = o3d.pipelines.registration
 
 
