@@ -21,11 +21,11 @@ import sys
 import numpy as np
 import open3d as o3d
 import pandas as pd
-from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from semmap.evaluation.trajectory import trajectory_errors
 from semmap.registration import RegistrationConfig
+from semmap.registration.base import pose_difference
 from semmap.registration.variants import frame_cloud
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -33,12 +33,6 @@ from semmap.tables import markdown
 from semmap.types import Trajectory
 
 reg = o3d.pipelines.registration
-
-
-def step_error(estimate: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
-    """Translation (m) and rotation (deg) of ``truth^-1 @ estimate``."""
-    delta = np.linalg.inv(truth) @ estimate
-    return float(np.linalg.norm(delta[:3, 3])), float(np.degrees(Rotation.from_matrix(delta[:3, :3]).magnitude()))
 
 
 def register(method: str, source, target, distance: float, init: np.ndarray) -> np.ndarray:
@@ -71,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         for i in tqdm(range(len(frames) - 1), desc=method, disable=args.no_progress):
             true_step = np.linalg.inv(truth.poses[i]) @ truth.poses[i + 1]
             step = register(method, clouds[i + 1], clouds[i], args.distance, true_step)
-            errors.append(step_error(step, true_step))
+            errors.append(pose_difference(true_step, step))
             poses.append(poses[-1] @ step)
         err = np.array(errors)
         chained = trajectory_errors(Trajectory(truth.timestamps, np.stack(poses)), truth)
@@ -79,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
                      "step_err_m_p90": np.percentile(err[:, 0], 90), "step_err_deg_median": np.median(err[:, 1]),
                      "step_err_deg_p90": np.percentile(err[:, 1], 90), "chained_ate_m": chained.ate_rmse_m,
                      "chained_ate_aligned_m": chained.ate_aligned_rmse_m})
-    motion = np.array([step_error(np.eye(4), np.linalg.inv(a) @ b) for a, b in zip(truth.poses, truth.poses[1:])])
+    motion = np.array([pose_difference(a, b) for a, b in zip(truth.poses, truth.poses[1:])])
     sys.stdout.write(f"TUM fr3/cabinet, {len(frames)} keyframes; true motion per step: median "
                      f"{np.median(motion[:, 0]):.3f} m, {np.median(motion[:, 1]):.1f} deg (max "
                      f"{motion[:, 0].max():.3f} m, {motion[:, 1].max():.1f} deg). Every step starts from the "
