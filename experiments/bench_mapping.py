@@ -1,15 +1,21 @@
 """Benchmark: fusion speed and bounded memory of the world map (``semmap.mapping``), twin miniroom:1.
 
-Run with ``python experiments/bench_mapping.py`` (about 2-3 minutes on 2 cores; ``--frames``/``--total`` for a
-shorter run). It renders the active path at 640x480 with the sensor noise on (rendering is not timed), then, in
-one run, fuses the frames with their ground-truth poses and prints side by side:
+Run with ``python experiments/bench_mapping.py`` (about 6 minutes on 2 cores; ``--frames``/``--total`` for a
+shorter run). It renders at 640x480 with the sensor noise on (rendering is not timed), fuses the frames with
+their ground-truth poses and prints side by side:
 
-1. fusion speed (``WorldMap.integrate``) at stride 1 and 2: mean time per frame over the path's frames;
-2. map memory (``nbytes``, ``n_voxels``) after 100 frames, after one pass over the path and after ``--total``
-   frames (the path's frames fused again cyclically), with ratios to 100 frames (target <= 1.5) and to one pass
-   (memory follows the scene, not the frame count: frames 100-300 still see new parts of the room);
-3. mean time per frame over frames 30-60 and 270-300 of the first pass, and their ratio (target <= 1.3: the
-   per-frame cost does not grow with the map).
+1. fusion speed (``WorldMap.integrate``) at stride 1 and 2, with the default pruning of unconfirmed voxels and
+   without it (``prune_after=0``): mean time per frame over the active path's frames;
+2. map memory (``nbytes``: what the map allocates; ``n_voxels``: what it holds) after 100 frames, after one pass
+   over the path and after ``--total`` frames, on the active path (``--frames`` long) and on the explore path
+   (one coverage pass, which stops once the floor is seen: 170 frames on miniroom:1). Beyond one pass the robot drives the same
+   path again, each frame rendered anew with its own sensor noise (a patrol, not a copy of the first pass:
+   fresh noise puts points into voxels the first pass missed). Ratios to 100 frames (the issue's target
+   <= 1.5) and to one pass: the second is the bound on memory once the scene is seen; the first also counts
+   the parts of the room first seen after frame 100. ``nbytes`` is what the arrays allocate: they double when
+   full and are not shrunk, so it moves in steps of 2 and keeps the high-water mark; ``n_voxels`` is exact;
+3. mean time per frame over frames 30-60 and 270-300 of the first active pass, and their ratio (target <= 1.3:
+   the per-frame cost does not grow with the map).
 
 Timings depend on the machine's load: the script logs the load average when it starts.
 """
@@ -25,6 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
@@ -39,55 +46,80 @@ log = logging.getLogger("bench_mapping")
 EARLY, LATE = (30, 60), (270, 300)
 
 
-def render_path(n_frames: int) -> list[Frame]:
-    """The active path of twin miniroom:1 at 640x480 with sensor noise, masks dropped to save memory."""
-    job = RenderJob(path=PathConfig(max_frames=n_frames))
-    scene, path = build_job_scene(job)
-    renderer = Renderer(scene)
-    start = time.perf_counter()
-    frames = [replace(renderer.frame(i, pose, job.sensor, job.seed), instance_ids=None, class_ids=None)
-              for i, pose in enumerate(path.camera_poses)]
-    log.info("rendered %d frames in %.1f s", len(frames), time.perf_counter() - start)
-    return frames
+class Patrol:
+    """A path of twin miniroom:1 at 640x480 with sensor noise, driven again and again: frame ``i`` is taken at
+    pose ``i % n`` with the noise of frame index ``i``, so no two frames are copies. Masks are dropped."""
+
+    def __init__(self, kind: str, max_frames: int):
+        # one coverage pass of the explorer: the question is what the map holds once the room has been seen
+        self.job = RenderJob(path=PathConfig(kind=kind, max_frames=max_frames, explore_passes=1))
+        scene, path = build_job_scene(self.job)
+        self.renderer, self.poses = Renderer(scene), path.camera_poses
+
+    def frame(self, i: int) -> Frame:
+        frame = self.renderer.frame(i, self.poses[i % len(self.poses)], self.job.sensor, self.job.seed)
+        return replace(frame, instance_ids=None, class_ids=None)
 
 
-def fuse(frames: list[Frame], config: MappingConfig, total: int, snapshots: tuple[int, ...]
-         ) -> tuple[np.ndarray, dict[int, dict]]:
-    """Fuse ``total`` frames (cycling through ``frames``): seconds per frame, and the map's size after each snapshot."""
-    world = WorldMap(config)
-    seconds = np.empty(total)
-    sizes = {}
-    for i in range(total):
-        frame = frames[i % len(frames)]
-        start = time.perf_counter()
-        world.integrate(frame, frame.pose_gt)
-        seconds[i] = time.perf_counter() - start
-        if i + 1 in snapshots:
-            sizes[i + 1] = {"frames_fused": i + 1, "n_voxels": world.n_voxels, "nbytes_MB": world.nbytes / 1e6}
-    return seconds, sizes
+def fuse(frames: Patrol, configs: dict[str, MappingConfig], total: int, snapshots: tuple[int, ...], desc: str,
+         progress: bool = True) -> dict[str, tuple[np.ndarray, dict[int, dict]]]:
+    """Fuse frames ``0 .. total-1`` into one map per config, each frame rendered once and fused into every map
+    in turn, timing only the fusion: per config, seconds per frame and the map's size after each snapshot."""
+    worlds = {name: WorldMap(config) for name, config in configs.items()}
+    seconds = {name: np.empty(total) for name in configs}
+    sizes: dict[str, dict[int, dict]] = {name: {} for name in configs}
+    for i in tqdm(range(total), desc=desc, unit="frame", disable=not progress):
+        frame = frames.frame(i)
+        for name, world in worlds.items():
+            start = time.perf_counter()
+            world.integrate(frame, frame.pose_gt)
+            seconds[name][i] = time.perf_counter() - start
+            if i + 1 in snapshots:
+                sizes[name][i + 1] = {"frames_fused": i + 1, "n_voxels": world.n_voxels,
+                                      "nbytes_MB": world.nbytes / 1e6}
+    return {name: (seconds[name], sizes[name]) for name in configs}
+
+
+def memory_rows(kind: str, prune_after: int, one_pass: int, sizes: dict[int, dict]) -> list[dict]:
+    """The memory table's rows of one path and map: sizes after each snapshot, with ratios to 100 frames and one pass."""
+    early = min(sizes)
+    return [{"path": kind, "prune_after": prune_after, **size,
+             "voxels_vs_100": size["n_voxels"] / sizes[early]["n_voxels"],
+             "voxels_vs_one_pass": size["n_voxels"] / sizes[one_pass]["n_voxels"],
+             "nbytes_vs_100": size["nbytes_MB"] / sizes[early]["nbytes_MB"],
+             "nbytes_vs_one_pass": size["nbytes_MB"] / sizes[one_pass]["nbytes_MB"]} for _, size in sorted(sizes.items())]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300, help="frames of the active path to render")
     parser.add_argument("--total", type=int, default=1000, help="frames fused for the memory comparison")
+    parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
+    progress = not args.no_progress
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     log.info("load average at start: %s (cores: %d)", " ".join(f"{x:.2f}" for x in os.getloadavg()), os.cpu_count())
-    frames = render_path(args.frames)
-    n, total = len(frames), max(args.total, len(frames))
-    early = min(100, total)
-
-    seconds, sizes = fuse(frames, MappingConfig(stride=1), total, (early, n, total))
-    seconds_2, sizes_2 = fuse(frames, MappingConfig(stride=2), n, (n,))
-    speed = pd.DataFrame([{"stride": stride, "frames": n, "ms_per_frame": 1e3 * t[:n].mean(),
-                           "ms_median": 1e3 * np.median(t[:n]), "fps": 1.0 / t[:n].mean(),
-                           "n_voxels": size[n]["n_voxels"]}
-                          for stride, t, size in ((1, seconds, sizes), (2, seconds_2, sizes_2))])
-    memory = pd.DataFrame([sizes[k] for k in sorted(sizes)])
-    memory["nbytes_vs_100"] = memory["nbytes_MB"] / sizes[early]["nbytes_MB"]
-    memory["nbytes_vs_one_pass"] = memory["nbytes_MB"] / sizes[n]["nbytes_MB"]
-    memory_ratio = sizes[total]["nbytes_MB"] / sizes[early]["nbytes_MB"]
+    prune = MappingConfig.prune_after
+    rows, ratios, speed_rows, seconds = [], {}, [], None
+    for kind in ("active", "explore"):
+        patrol = Patrol(kind, args.frames if kind == "active" else args.total)
+        one_pass, total = len(patrol.poses), max(args.total, len(patrol.poses))
+        early = min(100, one_pass)
+        configs = {f"{stride} {p}": MappingConfig(stride=stride, prune_after=p)
+                   for stride in ((1, 2) if kind == "active" else (1,)) for p in (prune, 0)}
+        runs = fuse(patrol, configs, total, (early, one_pass, total), f"{kind} path", progress)
+        for name, (t, sizes) in runs.items():
+            stride, p = map(int, name.split())
+            if kind == "active":
+                speed_rows.append({"stride": stride, "prune_after": p, "frames": one_pass,
+                                   "ms_per_frame": 1e3 * t[:one_pass].mean(), "ms_median": 1e3 * np.median(t[:one_pass]),
+                                   "fps": 1.0 / t[:one_pass].mean(), "n_voxels": sizes[one_pass]["n_voxels"]})
+            if stride == 1:
+                rows += memory_rows(kind, p, one_pass, sizes)
+                ratios[kind, p] = sizes[total]["nbytes_MB"] / sizes[early]["nbytes_MB"]
+        if kind == "active":
+            seconds, n = runs[f"1 {prune}"][0], one_pass
+    speed, memory = pd.DataFrame(speed_rows), pd.DataFrame(rows)
     growth = pd.DataFrame([{"frames": f"{lo}-{hi}", "ms_per_frame": 1e3 * seconds[lo:hi].mean()}
                            for lo, hi in (EARLY, LATE) if hi <= n])
     time_ratio = growth["ms_per_frame"].iloc[-1] / growth["ms_per_frame"].iloc[0] if len(growth) == 2 else float("nan")
@@ -95,8 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     out = sys.stdout
     out.write(f"Fusion speed at 640x480, twin miniroom:1 active path, noise on, true poses (mean over {n} frames)\n")
     out.write(markdown(speed, digits=2) + "\n\n")
-    out.write(f"Map memory, stride 1: nbytes after {total} / after {early} frames = {memory_ratio:.3f} "
-              f"(target <= 1.5); frames beyond {n} re-fuse the path\n" + markdown(memory, digits=3) + "\n\n")
+    summary = "; ".join(f"{kind} path, prune_after {p}: {ratio:.3f}" for (kind, p), ratio in ratios.items())
+    out.write(f"Map memory, stride 1: nbytes after {args.total} / after 100 frames: {summary} (target <= 1.5); "
+              "beyond one pass the path is driven again with fresh sensor noise\n" + markdown(memory, digits=3) + "\n\n")
     out.write(f"Time per frame as the map grows, stride 1: ratio {time_ratio:.3f} (target <= 1.3)\n"
               + markdown(growth, digits=2) + "\n")
     return 0

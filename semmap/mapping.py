@@ -76,6 +76,11 @@ class MappingConfig:
     tsdf_trunc: float = 0.08
     #: ``points()`` drops voxels hit in fewer frames than this (1 keeps all; 2 drops one-frame noise).
     min_observations: int = 1
+    #: Every this many frames, voxels hit in a single frame at least this many frames ago are deleted: depth
+    #: noise keeps scattering points into voxels no other frame confirms, so without it the map grows with
+    #: the frame count even once the scene is seen (twin miniroom:1 driven for 1,000 frames with fresh noise:
+    #: +14 % voxels after the first 300-frame pass; ``experiments/bench_mapping.py``). 0 keeps every voxel.
+    prune_after: int = 50
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "max_depth", "tsdf_voxel_size", "tsdf_trunc"):
@@ -86,6 +91,8 @@ class MappingConfig:
             value = getattr(self, name)
             if int(value) != value or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if int(self.prune_after) != self.prune_after or self.prune_after < 0:
+            raise ValueError(f"prune_after must be a whole number of frames (0: never), got {self.prune_after!r}")
 
 
 class VoxelIndex:
@@ -105,6 +112,18 @@ class VoxelIndex:
     def nbytes(self) -> int:
         """Bytes of the table's arrays."""
         return self._keys.nbytes + self._slots.nbytes
+
+    def retain(self, keep: np.ndarray) -> None:
+        """Keep only the slots where ``keep`` (one bool per slot) is set, renumbered in order; the table is rebuilt."""
+        taken = self._keys != _FREE
+        keys, slots = self._keys[taken], self._slots[taken]
+        kept = keep[slots]
+        renumbered = (np.cumsum(keep) - 1).astype(np.int32)
+        self._bits = max(int(np.ceil(np.log2(max(int(kept.sum()), INITIAL_CAPACITY) / MAX_LOAD))), 4)
+        self._keys = np.full(1 << self._bits, _FREE, np.int64)
+        self._slots = np.zeros(1 << self._bits, np.int32)
+        self.size = 0
+        self.add(keys[kept], renumbered[slots[kept]])
 
     def _home(self, keys: np.ndarray) -> np.ndarray:
         """Each key's first table entry."""
@@ -153,6 +172,7 @@ class WorldMap:
         # Per slot: sums of x, y, z, r, g, b and the hit count, one row per voxel so a frame adds in one scatter.
         self._sums = np.zeros((INITIAL_CAPACITY, 7))
         self._observations = np.zeros(INITIAL_CAPACITY, np.int32)
+        self._created = np.zeros(INITIAL_CAPACITY, np.int32)   # the frame count when each voxel was first hit
         self._tsdf = None
         if config.tsdf:
             self._tsdf = o3d.t.geometry.VoxelBlockGrid(
@@ -172,8 +192,8 @@ class WorldMap:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the map's own buffers: the voxel hash table and the per-voxel sums (not the TSDF grid)."""
-        return self._index.nbytes + self._sums.nbytes + self._observations.nbytes
+        """Bytes of the map's own buffers: the voxel hash table and the per-voxel arrays (not the TSDF grid)."""
+        return self._index.nbytes + self._sums.nbytes + self._observations.nbytes + self._created.nbytes
 
     def integrate(self, frame: Frame, pose: np.ndarray) -> None:
         """Fuse one frame taken at ``pose`` (T_world_camera) into the map (and the TSDF volume, if on)."""
@@ -184,8 +204,14 @@ class WorldMap:
         self._frames += 1
         if self._tsdf is not None:
             self._integrate_tsdf(frame, pose)
-        if not len(points):
-            return
+        if len(points):
+            self._add_points(points, colors)
+        if cfg.prune_after and self._frames % cfg.prune_after == 0:
+            self._prune()
+
+    def _add_points(self, points: np.ndarray, colors: np.ndarray) -> None:
+        """Add one frame's world points and colours to their voxels."""
+        cfg = self.config
         keys = pack_cells(np.floor(points / cfg.voxel_size))
         # Neighbouring pixels of a row often share a voxel (half of them at 640x480): one key per run of equal
         # keys is sorted, and each point takes its run's voxel.
@@ -218,16 +244,31 @@ class WorldMap:
             self._index.add(keys[new], created)
             slots[new] = created
             self._reserve(self._index.size)
+            self._created[created] = self._frames
         return slots
 
+    def _prune(self) -> None:
+        """Delete the voxels hit in one frame only, ``prune_after`` or more frames ago (unconfirmed sensor noise)."""
+        n = self.n_voxels
+        stale = (self._observations[:n] < 2) & (self._created[:n] <= self._frames - self.config.prune_after)
+        if not stale.any():
+            return
+        keep = ~stale
+        self._index.retain(keep)
+        m = self._index.size
+        for name in ("_sums", "_observations", "_created"):
+            values = getattr(self, name)
+            values[:m] = values[:n][keep]
+            values[m:n] = 0
+
     def _reserve(self, n: int) -> None:
-        """Grow the per-voxel sums (by doubling) to hold at least ``n`` voxels."""
+        """Grow the per-voxel arrays (by doubling) to hold at least ``n`` voxels."""
         capacity = len(self._sums)
         if n <= capacity:
             return
         while capacity < n:
             capacity *= 2
-        for name in ("_sums", "_observations"):
+        for name in ("_sums", "_observations", "_created"):
             old = getattr(self, name)
             grown = np.zeros((capacity, *old.shape[1:]), old.dtype)
             grown[:len(old)] = old

@@ -159,6 +159,28 @@ def test_min_observations_drops_voxels_seen_in_one_frame_only():
     assert len(both.points()[0]) == len(np.intersect1d(*cells)) > 0
 
 
+def test_voxels_hit_in_one_frame_are_deleted_once_prune_after_frames_pass_and_the_others_kept_exactly():
+    left, right = floor_frame(), floor_frame(shifted(0.5), index=1)
+    frames = [left] + [right] * 29   # left's voxels outside right's view are hit once, at frame 1
+    config = MappingConfig(stride=1, prune_after=10)
+    cells = [np.unique(pack_cells(np.floor(back_project(f, stride=1)[0] / config.voxel_size))) for f in (left, right)]
+    early = fused(frames[:19], config)   # frame 10's pass: left's voxels only 9 frames old, all kept
+    assert early.n_voxels == len(np.union1d(*cells))
+    pruned = fused(frames, config)   # frame 20's pass deletes them
+    assert pruned.n_voxels == len(cells[1]) < len(np.union1d(*cells))
+    kept = fused(frames, replace(config, prune_after=0, min_observations=2))   # the same voxels, never deleted
+    for a, b in zip(pruned.points(), kept.points()):
+        np.testing.assert_array_equal(a, b)   # sums, colours and order survive the compaction
+    pruned.integrate(left, left.pose_gt)   # the rebuilt index still finds, and adds, voxels
+    assert pruned.n_voxels == len(np.union1d(*cells))
+    index = VoxelIndex()
+    index.add(np.array([5, 9, 7]), np.array([0, 1, 2], np.int32))
+    index.retain(np.array([True, False, True]))
+    np.testing.assert_array_equal(index.find(np.array([5, 9, 7])), [0, -1, 1])
+    with pytest.raises(ValueError, match="prune_after"):
+        MappingConfig(prune_after=-1)
+
+
 def test_tsdf_mesh_is_near_the_map_points_and_needs_tsdf(rendered):
     config = MappingConfig(tsdf=True)
     world = fused(rendered, config)
