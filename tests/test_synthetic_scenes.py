@@ -117,7 +117,7 @@ def test_smooth_path_is_continuous_and_free():
 
 
 def test_explore_path_sees_all_the_floor_with_the_active_paths_actions_and_stops_when_done():
-    scene, path = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=300)))
+    scene, path = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=300, explore_passes=1)))
     config = PathConfig(kind="explore")
     steps = np.linalg.norm(np.diff(path.base[:, :2], axis=0), axis=1)
     turns = np.abs(np.angle(np.exp(1j * np.diff(path.base[:, 2]))))
@@ -133,6 +133,23 @@ def test_explore_path_sees_all_the_floor_with_the_active_paths_actions_and_stops
         seen[view.seen(np.array([x, y]), yaw)] = True
     assert seen[~view.blocked.ravel()].mean() > 0.95
     assert len(path.base) < 300   # no frontier left before the budget ran out
+
+
+def test_a_second_explore_pass_covers_the_floor_again_after_the_first_unchanged():
+    one = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=1000, explore_passes=1)))[1].base
+    scene, two = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=1000, explore_passes=2)))
+    two = two.base
+    assert len(one) < len(two) < 1000
+    np.testing.assert_array_equal(two[:len(one)], one)   # the first pass is the one-pass path
+    config = PathConfig(kind="explore")
+    free = FreeSpace(scene, config.robot_radius)
+    view = FloorView(scene, free, config)
+    seen = np.zeros(free.free.size, bool)
+    for x, y, yaw in two[len(one):]:
+        seen[view.seen(np.array([x, y]), yaw)] = True
+    assert seen[~view.blocked.ravel()].mean() > 0.95   # the second pass alone sees the floor again
+    with pytest.raises(ValueError, match="explore_passes"):
+        PathConfig(kind="explore", explore_passes=0)
 
 
 def test_the_explorer_sees_over_low_furniture_but_not_through_tall_obstacles():

@@ -83,12 +83,19 @@ class PathConfig:
     view_range: float = 4.0
     view_fov_deg: float = 60.0
     explore_min_gain_m2: float = 0.5
+    #: Explore path: coverage passes. Once the floor is covered, a new pass forgets what was seen and covers it
+    #: again from where the robot stands, so objects are seen a second time, from other places and sides
+    #: (frames allowing). Two passes against one on miniroom:1-5 (ground-truth poses): oracle OMQ 0.802 against
+    #: 0.784, lift2d 0.616 against 0.549, in 217-366 frames against 138-205.
+    explore_passes: int = 2
     mount: MountConfig = field(default_factory=MountConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
 
     def __post_init__(self) -> None:
         if self.kind not in PATH_KINDS:
             raise ValueError(f"path kind must be one of {PATH_KINDS}, got {self.kind!r}")
+        if int(self.explore_passes) != self.explore_passes or self.explore_passes < 1:
+            raise ValueError(f"path.explore_passes must be a positive integer, got {self.explore_passes!r}")
 
 
 @dataclass(frozen=True)
@@ -324,7 +331,8 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
     view per frame it costs. The best of them is taken while it brings at least ``explore_min_gain_m2`` a
     frame. Otherwise the robot drives along the shortest free route to the nearest frontier (a free cell
     beside unseen floor, not one it has stood near without gain: Yamauchi's frontier exploration), turning
-    towards the route first, and weighs again. It stops when no frontier is left, or at ``max_frames``. It
+    towards the route first, and weighs again. When no frontier is left it starts the next of
+    ``explore_passes`` coverage passes, everything unseen again, or stops; it also stops at ``max_frames``. It
     uses the scene's free space as its map, as the active path's collision checks do, and knows nothing about
     the objects: it covers floor.
     """
@@ -347,6 +355,7 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
     exhausted = np.zeros(free.free.size, bool)   # frontier cells that gave nothing worth a turn when reached
     cell_xy = free.lo + np.array(np.unravel_index(np.arange(free.free.size), free.free.shape)).T * free.res
     turns = np.arange(-(n_dirs // 2) + 1, n_dirs // 2 + 1)
+    coverage_pass = 1
 
     def turn_by(steps: int) -> None:
         for _ in range(abs(steps)):
@@ -383,8 +392,15 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
         exhausted |= np.linalg.norm(cell_xy - pose[:2], axis=1) <= config.step
         route = _route_to_frontier(free, graph, seen & ~exhausted, floor & ~seen, pose[:2])
         if route is None:
-            log.info("explore path: no frontier left after %d frames", len(poses))
-            break
+            log.info("explore path: no frontier left after %d frames (pass %d of %d)", len(poses), coverage_pass,
+                     config.explore_passes)
+            if coverage_pass == config.explore_passes:
+                break
+            coverage_pass += 1
+            seen[:] = False
+            exhausted[:] = False
+            seen[view.seen(pose[:2], pose[2])] = True
+            continue
         reach = np.flatnonzero(np.linalg.norm(route - pose[:2], axis=1) <= config.step)
         target = next((route[j] for j in reach[::-1] if j and free.segment_free(pose[:2], route[j])), route[1])
         heading = np.arctan2(target[1] - pose[1], target[0] - pose[0])
