@@ -68,8 +68,9 @@ def targets_of(candidates, gt, config) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--detector", default="lift2d", help="detector config (conf/detector/NAME.yaml)")
-    parser.add_argument("--fit-seeds", type=int, nargs="+", default=list(range(5000, 5008)))
-    parser.add_argument("--eval-seeds", type=int, nargs="+", default=list(range(6000, 6004)))
+    parser.add_argument("--fit-seeds", type=int, nargs="+", default=list(range(5000, 5024)),
+                        help="rooms to fit on (24 rooms give about 230 candidate objects for 4 parameters)")
+    parser.add_argument("--eval-seeds", type=int, nargs="+", default=list(range(6000, 6008)))
     parser.add_argument("--frames", type=int, default=120, help="frames per room")
     parser.add_argument("--dry-run", action="store_true", help="print, write nothing")
     args = parser.parse_args(argv)
