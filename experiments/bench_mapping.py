@@ -4,8 +4,8 @@ Run with ``python experiments/bench_mapping.py`` (about 6 minutes on 2 cores; ``
 shorter run). It renders at 640x480 with the sensor noise on (rendering is not timed), fuses the frames with
 their ground-truth poses and prints side by side:
 
-1. fusion speed (``WorldMap.integrate``) at stride 1 and 2, with the default pruning of unconfirmed voxels and
-   without it (``prune_after=0``): mean time per frame over the active path's frames;
+1. fusion speed (``WorldMap.integrate``) at stride 1 and 2, keeping every voxel (``prune_after=0``, the default)
+   and pruning unconfirmed ones (``PRUNE_AFTER``): mean time per frame over the active path's frames;
 2. map memory (``nbytes``: what the map allocates; ``n_voxels``: what it holds) after 100 frames, after one pass
    over the path and after ``--total`` frames, on the active path (``--frames`` long) and on the explore path
    (one coverage pass, which stops once the floor is seen: 170 frames on miniroom:1). Beyond one pass the robot drives the same
@@ -42,6 +42,8 @@ from semmap.types import Frame
 
 log = logging.getLogger("bench_mapping")
 
+#: The ``mapping.prune_after`` compared with keeping every voxel (the default).
+PRUNE_AFTER = 50
 #: Frame windows whose mean time per frame is compared (early map vs grown map).
 EARLY, LATE = (30, 60), (270, 300)
 
@@ -99,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     progress = not args.no_progress
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     log.info("load average at start: %s (cores: %d)", " ".join(f"{x:.2f}" for x in os.getloadavg()), os.cpu_count())
-    prune = MappingConfig.prune_after
+    prune = PRUNE_AFTER
     rows, ratios, speed_rows, seconds = [], {}, [], None
     for kind in ("active", "explore"):
         patrol = Patrol(kind, args.frames if kind == "active" else args.total)
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows += memory_rows(kind, p, one_pass, sizes)
                 ratios[kind, p] = sizes[total]["nbytes_MB"] / sizes[early]["nbytes_MB"]
         if kind == "active":
-            seconds, n = runs[f"1 {prune}"][0], one_pass
+            seconds, n = runs["1 0"][0], one_pass   # the default map
     speed, memory = pd.DataFrame(speed_rows), pd.DataFrame(rows)
     growth = pd.DataFrame([{"frames": f"{lo}-{hi}", "ms_per_frame": 1e3 * seconds[lo:hi].mean()}
                            for lo, hi in (EARLY, LATE) if hi <= n])

@@ -79,8 +79,10 @@ class MappingConfig:
     #: Every this many frames, voxels hit in a single frame at least this many frames ago are deleted: depth
     #: noise keeps scattering points into voxels no other frame confirms, so without it the map grows with
     #: the frame count even once the scene is seen (twin miniroom:1 driven for 1,000 frames with fresh noise:
-    #: +14 % voxels after the first 300-frame pass; ``experiments/bench_mapping.py``). 0 keeps every voxel.
-    prune_after: int = 50
+    #: +14 % voxels after the first 300-frame pass, +7.9 % with 50; ``experiments/bench_mapping.py``). 0 (the
+    #: default) keeps every voxel: the learned detectors were trained on maps that keep them, and pruned maps
+    #: cost bev 0.013-0.017 OMQ on the twins.
+    prune_after: int = 0
 
     def __post_init__(self) -> None:
         for name in ("voxel_size", "max_depth", "tsdf_voxel_size", "tsdf_trunc"):

@@ -5,5 +5,6 @@ stride: 2
 point_budget: 500000
 tsdf: false
 # Every prune_after frames, voxels hit in one frame only, at least prune_after frames ago, are deleted as
-# sensor noise (0 keeps every voxel): the map stops growing once the scene is seen.
-prune_after: 50
+# sensor noise, so the map almost stops growing once the scene is seen (50 in experiments/bench_mapping.py).
+# 0 keeps every voxel: the learned detectors were trained on such maps.
+prune_after: 0
