@@ -63,13 +63,13 @@ class Patrol:
         return replace(frame, instance_ids=None, class_ids=None)
 
 
-def fuse(frames: Patrol, configs: dict[str, MappingConfig], total: int, snapshots: tuple[int, ...], desc: str,
-         progress: bool = True) -> dict[str, tuple[np.ndarray, dict[int, dict]]]:
+def fuse(frames: Patrol, configs: dict[tuple[int, int], MappingConfig], total: int, snapshots: tuple[int, ...],
+         desc: str, progress: bool = True) -> dict[tuple[int, int], tuple[np.ndarray, dict[int, dict]]]:
     """Fuse frames ``0 .. total-1`` into one map per config, each frame rendered once and fused into every map
     in turn, timing only the fusion: per config, seconds per frame and the map's size after each snapshot."""
     worlds = {name: WorldMap(config) for name, config in configs.items()}
     seconds = {name: np.empty(total) for name in configs}
-    sizes: dict[str, dict[int, dict]] = {name: {} for name in configs}
+    sizes: dict[tuple[int, int], dict[int, dict]] = {name: {} for name in configs}
     for i in tqdm(range(total), desc=desc, unit="frame", disable=not progress):
         frame = frames.frame(i)
         for name, world in worlds.items():
@@ -107,11 +107,10 @@ def main(argv: list[str] | None = None) -> int:
         patrol = Patrol(kind, args.frames if kind == "active" else args.total)
         one_pass, total = len(patrol.poses), max(args.total, len(patrol.poses))
         early = min(100, one_pass)
-        configs = {f"{stride} {p}": MappingConfig(stride=stride, prune_after=p)
+        configs = {(stride, p): MappingConfig(stride=stride, prune_after=p)
                    for stride in ((1, 2) if kind == "active" else (1,)) for p in (prune, 0)}
         runs = fuse(patrol, configs, total, (early, one_pass, total), f"{kind} path", progress)
-        for name, (t, sizes) in runs.items():
-            stride, p = map(int, name.split())
+        for (stride, p), (t, sizes) in runs.items():
             if kind == "active":
                 speed_rows.append({"stride": stride, "prune_after": p, "frames": one_pass,
                                    "ms_per_frame": 1e3 * t[:one_pass].mean(), "ms_median": 1e3 * np.median(t[:one_pass]),
@@ -120,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows += memory_rows(kind, p, one_pass, sizes)
                 ratios[kind, p] = sizes[total]["nbytes_MB"] / sizes[early]["nbytes_MB"]
         if kind == "active":
-            seconds, n = runs["1 0"][0], one_pass   # the default map
+            seconds, n = runs[1, 0][0], one_pass   # the default map
     speed, memory = pd.DataFrame(speed_rows), pd.DataFrame(rows)
     growth = pd.DataFrame([{"frames": f"{lo}-{hi}", "ms_per_frame": 1e3 * seconds[lo:hi].mean()}
                            for lo, hi in (EARLY, LATE) if hi <= n])
