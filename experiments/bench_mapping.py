@@ -101,14 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     progress = not args.no_progress
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     log.info("load average at start: %s (cores: %d)", " ".join(f"{x:.2f}" for x in os.getloadavg()), os.cpu_count())
-    prune = PRUNE_AFTER
-    rows, ratios, speed_rows, seconds = [], {}, [], None
+    rows, speed_rows, seconds = [], [], None
     for kind in ("active", "explore"):
         patrol = Patrol(kind, args.frames if kind == "active" else args.total)
         one_pass, total = len(patrol.poses), max(args.total, len(patrol.poses))
         early = min(100, one_pass)
         configs = {(stride, p): MappingConfig(stride=stride, prune_after=p)
-                   for stride in ((1, 2) if kind == "active" else (1,)) for p in (prune, 0)}
+                   for stride in ((1, 2) if kind == "active" else (1,)) for p in (PRUNE_AFTER, 0)}
         runs = fuse(patrol, configs, total, (early, one_pass, total), f"{kind} path", progress)
         for (stride, p), (t, sizes) in runs.items():
             if kind == "active":
@@ -117,7 +116,6 @@ def main(argv: list[str] | None = None) -> int:
                                    "fps": 1.0 / t[:one_pass].mean(), "n_voxels": sizes[one_pass]["n_voxels"]})
             if stride == 1:
                 rows += memory_rows(kind, p, one_pass, sizes)
-                ratios[kind, p] = sizes[total]["nbytes_MB"] / sizes[early]["nbytes_MB"]
         if kind == "active":
             seconds, n = runs[1, 0][0], one_pass   # the default map
     speed, memory = pd.DataFrame(speed_rows), pd.DataFrame(rows)
@@ -128,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     out = sys.stdout
     out.write(f"Fusion speed at 640x480, twin miniroom:1 active path, noise on, true poses (mean over {n} frames)\n")
     out.write(markdown(speed, digits=2) + "\n\n")
-    summary = "; ".join(f"{kind} path, prune_after {p}: {ratio:.3f}" for (kind, p), ratio in ratios.items())
+    last = memory.groupby(["path", "prune_after"], sort=False).last()   # each map's row after its last frame
+    summary = "; ".join(f"{kind} path, prune_after {p}: {ratio:.3f}" for (kind, p), ratio in last["nbytes_vs_100"].items())
     out.write(f"Map memory, stride 1: nbytes after {args.total} / after 100 frames: {summary} (target <= 1.5); "
               "beyond one pass the path is driven again with fresh sensor noise\n" + markdown(memory, digits=3) + "\n\n")
     out.write(f"Time per frame as the map grows, stride 1: ratio {time_ratio:.3f} (target <= 1.3)\n"

@@ -65,12 +65,14 @@ def world_yaw_error(pose_after: np.ndarray, true_step: np.ndarray, step: np.ndar
     return float(np.degrees(pose_after[:3, :3] @ error)[2])
 
 
-def dense_graph(method: str, clouds, truth: Trajectory, distance: float, window: int) -> np.ndarray:
+def dense_graph(method: str, clouds, truth: Trajectory, distance: float, window: int,
+                registered: dict[tuple[int, int], np.ndarray]) -> np.ndarray:
     """The poses a pose graph over every keyframe pair at most ``window`` apart (around the loop) settles on.
 
     Each edge is ``method`` started from the pair's ground-truth motion, weighted by Open3D's information matrix,
     and kept (no line process); the optimisation starts from the ground-truth poses with keyframe 0 fixed, so
-    whatever it moves away from them is the edges' disagreement with the ground truth.
+    whatever it moves away from them is the edges' disagreement with the ground truth. ``registered`` holds the
+    pairs ``(i, j)`` (keyframe j onto keyframe i) already registered that way, which are not registered again.
     """
     n = len(clouds)
     graph = reg.PoseGraph()
@@ -81,7 +83,9 @@ def dense_graph(method: str, clouds, truth: Trajectory, distance: float, window:
             if min(j - i, n - (j - i)) > window:
                 continue
             true = np.linalg.inv(truth.poses[i]) @ truth.poses[j]   # keyframe j's points into keyframe i
-            step = register(method, clouds[j], clouds[i], distance, true)
+            step = registered.get((i, j))
+            if step is None:
+                step = register(method, clouds[j], clouds[i], distance, true)
             information = reg.get_information_matrix_from_point_clouds(clouds[j], clouds[i], distance, step)
             graph.edges.append(reg.PoseGraphEdge(j, i, step, information, uncertain=False))
     option = reg.GlobalOptimizationOption(max_correspondence_distance=distance, reference_node=0)
@@ -108,12 +112,13 @@ def main(argv: list[str] | None = None) -> int:
     truth = Trajectory(np.array([f.timestamp for f in frames]), np.stack([f.pose_gt for f in frames]))
     rows = []
     for method in ("point_to_plane", "colored", "generalized"):
-        poses, errors, yaw_errors, loop = [truth.poses[0]], [], [], np.eye(4)
+        poses, errors, yaw_errors, loop, steps = [truth.poses[0]], [], [], np.eye(4), {}
         for i in tqdm(range(len(frames)), desc=method, disable=args.no_progress):
             j = (i + 1) % len(frames)   # the last step closes the loop onto keyframe 0
             true_step = np.linalg.inv(truth.poses[i]) @ truth.poses[j]
             step = register(method, clouds[j], clouds[i], args.distance, true_step)
             loop = loop @ step
+            steps[i, j] = step
             yaw_errors.append(world_yaw_error(truth.poses[j], true_step, step))
             if j:
                 errors.append(pose_difference(true_step, step))
@@ -122,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         loop_m, loop_deg = pose_difference(np.eye(4), loop)
         chained = trajectory_errors(Trajectory(truth.timestamps, np.stack(poses)), truth)
         graph = trajectory_errors(Trajectory(truth.timestamps, dense_graph(method, clouds, truth, args.distance,
-                                                                           args.graph_window)), truth)
+                                                                           args.graph_window, steps)), truth)
         rows.append({"method": method, "step_err_m_median": np.median(err[:, 0]),
                      "step_err_m_p90": np.percentile(err[:, 0], 90), "step_err_deg_median": np.median(err[:, 1]),
                      "step_err_deg_p90": np.percentile(err[:, 1], 90), "chained_ate_m": chained.ate_rmse_m,
