@@ -186,6 +186,52 @@ def test_lift2d_takes_a_users_segmenter_by_module_and_class(twin, monkeypatch):
     assert np.allclose(result.label_probs[:, CLASS_LIST.index("chair")], 0.7)
 
 
+class _InstanceMasks:
+    """A user's segmenter: each labelled instance of the frame, as a whole-image mask or as its crop at an odd
+    offset (so the crop does not start on the lifted pixel grid)."""
+
+    def __init__(self, config, crop):
+        self.crop = crop
+
+    def __call__(self, frame):
+        segments = []
+        for instance in np.unique(frame.instance_ids[frame.class_ids > 0]):
+            mask = frame.instance_ids == instance
+            rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+            top, left = max(rows[0] - 1 - rows[0] % 2, 0), max(cols[0] - 1 - cols[0] % 2, 0) | 1
+            scores = scores_for(OBJECT_CLASSES[int(np.bincount(frame.class_ids[mask]).argmax()) - 1])[0]
+            if self.crop:
+                segments.append(Segment(mask[top:rows[-1] + 2, left:cols[-1] + 2], scores, (int(top), int(left))))
+            else:
+                segments.append(Segment(mask, scores))
+        return segments
+
+
+def test_a_segment_cropped_at_an_offset_fuses_exactly_as_its_whole_image_mask(twin, monkeypatch):
+    frames, _ = twin
+    module = types.ModuleType("crop_segmenter")
+    module.Whole = lambda config: _InstanceMasks(config, crop=False)
+    module.Crop = lambda config: _InstanceMasks(config, crop=True)
+    monkeypatch.setitem(sys.modules, "crop_segmenter", module)
+    whole, crop = (detect(DetectorConfig(name="lift2d", mask_provider=f"crop_segmenter:{name}", labels="scores"),
+                          frames[:6]) for name in ("Whole", "Crop"))
+    assert len(whole) >= 3
+    np.testing.assert_array_equal(crop.centroids, whole.centroids)
+    np.testing.assert_array_equal(crop.extents, whole.extents)
+    np.testing.assert_array_equal(crop.label_probs, whole.label_probs)
+
+
+def test_a_segment_reaching_outside_the_image_names_the_mask_provider(twin, monkeypatch):
+    frames, _ = twin
+    module = types.ModuleType("bad_segmenter")
+    module.Bad = lambda config: (lambda frame: [Segment(np.ones((50, 50), bool), scores_for("chair")[0],
+                                                        (frame.depth.shape[0] - 10, 0))])
+    monkeypatch.setitem(sys.modules, "bad_segmenter", module)
+    with pytest.raises(InputError, match="does not lie inside") as err:
+        detect(DetectorConfig(name="lift2d", mask_provider="bad_segmenter:Bad"), frames[:1])
+    assert "detector.mask_provider" in str(err.value)
+
+
 def test_unloadable_mask_provider_names_the_field():
     with pytest.raises(InputError, match="detector.mask_provider"):
         make_detector(DetectorConfig(name="lift2d", mask_provider="no_such_module:Segmenter"))

@@ -71,9 +71,10 @@ class LiftedFrame:
     fine: np.ndarray
     coarse_ratio: int
 
-    def keys(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Sorted unique fine and coarse keys of the pixels of a full-resolution ``mask``."""
-        rows = self.slot[mask[::self.stride, ::self.stride]]
+    def keys(self, mask: np.ndarray, row: int = 0, col: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted unique fine and coarse keys of the pixels of ``mask``, a part of the strided image whose
+        top-left pixel is (``row``, ``col``)."""
+        rows = self.slot[row:row + mask.shape[0], col:col + mask.shape[1]][mask]
         return self.keys_of_rows(rows[rows >= 0])
 
     def keys_of_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -87,17 +88,19 @@ class LiftedFrame:
 
 def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.ndarray,
                coarse_voxel: float | None) -> LiftedFrame:
-    """The strided pixels of ``mask`` (full resolution: the union of the frame's segments) with valid depth,
-    lifted to the world at ``pose`` and keyed at the detector's voxel.
+    """The pixels of ``mask`` with valid depth, lifted to the world at ``pose`` and keyed at the detector's voxel.
 
-    ``coarse_voxel`` is the association grid, a whole multiple of that voxel (``DetectorConfig`` checks);
-    None gives no coarse keys, for callers that do not associate by overlap.
+    ``mask`` covers the strided image (every ``config.stride``-th row and column: the union of the frame's
+    segments there). ``coarse_voxel`` is the association grid, a whole multiple of that voxel
+    (``DetectorConfig`` checks); None gives no coarse keys, for callers that do not associate by overlap.
     """
     ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
     stride = config.stride
     depth = frame.depth[::stride, ::stride]
-    valid = mask[::stride, ::stride] & np.isfinite(depth) & (depth > 0) & (depth <= config.max_depth)
-    points, _ = back_project(frame, pose, config.max_depth, stride, mask=mask)   # ``valid``, in row order
+    valid = mask & np.isfinite(depth) & (depth > 0) & (depth <= config.max_depth)
+    full = np.zeros(frame.depth.shape, bool)
+    full[::stride, ::stride] = mask
+    points, _ = back_project(frame, pose, config.max_depth, stride, mask=full)   # ``valid``, in row order
     slot = np.full(depth.shape, -1, np.int64)
     slot[valid] = np.arange(len(points))
     return LiftedFrame(stride, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)

@@ -35,16 +35,33 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Segment:
-    """One 2D instance in a frame: its pixel mask and its class scores over ``OBJECT_CLASSES`` (sum <= 1)."""
+    """One 2D instance in a frame: its pixel mask and its class scores over ``OBJECT_CLASSES`` (sum <= 1).
+
+    ``mask`` covers the whole image, or only a crop of it whose top-left pixel is ``offset`` (row, column):
+    a crop around the instance costs what the instance costs, a whole-image mask what the image costs, and a
+    house frame holds dozens of instances.
+    """
 
     mask: np.ndarray
     scores: np.ndarray
+    offset: tuple[int, int] = (0, 0)
+
+    def strided(self, stride: int) -> tuple[np.ndarray, int, int]:
+        """The mask's pixels on the image's every-``stride``-th row and column, and where that part starts in
+        the strided image (row, column)."""
+        r0, c0 = self.offset
+        first_r, first_c = -r0 % stride, -c0 % stride
+        return self.mask[first_r::stride, first_c::stride], (r0 + first_r) // stride, (c0 + first_c) // stride
 
 
 class MaskProvider(Protocol):
     """Anything that turns a frame into 2D instance segments."""
 
     def __call__(self, frame: Frame) -> list[Segment]: ...
+
+
+#: ``RendererMasks`` looks for instances on every this-many-th pixel row and column.
+STRIDE_FIND = 2
 
 
 class RendererMasks:
@@ -62,13 +79,16 @@ class RendererMasks:
         noise, rng = self.noise, self.rng
         ids, classes = frame.instance_ids, frame.class_ids
         pad = abs(noise.erode_px) + 1   # the crop around an instance holds its eroded or dilated mask
+        step = STRIDE_FIND
         segments = []
-        # each instance is cut out by its bounding box: whole-image comparisons and erosions per instance
-        # cost more than everything else lift2d does per frame
-        for instance, box in enumerate(ndimage.find_objects(ids), start=1):
+        # Each instance is cut out by its bounding box: whole-image comparisons and erosions per instance
+        # cost more than everything else lift2d does per frame. The boxes are found on every ``step``-th
+        # pixel (a quarter of the work) and widened by ``step - 1``: an instance none of those pixels sees
+        # is skipped, and it could not have been lifted anyway as long as lift2d's stride is a multiple of it.
+        for instance, box in enumerate(ndimage.find_objects(ids[::step, ::step]), start=1):
             if box is None:
                 continue
-            crop = tuple(slice(max(s.start - pad, 0), s.stop + pad) for s in box)
+            crop = tuple(slice(max(s.start * step - (step - 1) - pad, 0), s.stop * step + pad) for s in box)
             mask = ids[crop] == instance
             class_id = int(np.bincount(classes[crop][mask]).argmax())
             if class_id == 0 or rng.random() < noise.miss_rate:
@@ -84,9 +104,7 @@ class RendererMasks:
                 label = int(rng.choice([c for c in range(len(OBJECT_CLASSES)) if c != label]))
             scores = np.zeros(len(OBJECT_CLASSES))
             scores[label] = 1.0
-            full = np.zeros(ids.shape, bool)
-            full[crop] = mask
-            segments.append(Segment(full, scores))
+            segments.append(Segment(mask, scores, (crop[0].start, crop[1].start)))
         return segments
 
 
@@ -154,11 +172,23 @@ class Lift2dDetector(Detector):
         if not segments:
             return
         stride = self.config.stride
-        union = np.zeros(frame.depth.shape, bool)   # only the lifted (strided) pixels need the union
-        union[::stride, ::stride] = np.logical_or.reduce([s.mask[::stride, ::stride] for s in segments])
-        lifted = lift_frame(frame, pose, self.config, union, self.config.associate_voxel)
+        height, width = frame.depth.shape
+        parts = []
+        union = np.zeros(frame.depth[::stride, ::stride].shape, bool)   # only the lifted (strided) pixels
         for segment in segments:
-            fine, coarse = lifted.keys(segment.mask)
+            r0, c0 = segment.offset
+            if segment.mask.ndim != 2 or r0 < 0 or c0 < 0 or r0 + segment.mask.shape[0] > height or (
+                    c0 + segment.mask.shape[1] > width):
+                raise InputError(f"frame {frame.index}: a segment's mask {segment.mask.shape} at offset "
+                                 f"{segment.offset} does not lie inside the {height}x{width} image",
+                                 field="detector.mask_provider")
+            part = segment.strided(stride)
+            mask, r, c = part
+            union[r:r + mask.shape[0], c:c + mask.shape[1]] |= mask
+            parts.append(part)
+        lifted = lift_frame(frame, pose, self.config, union, self.config.associate_voxel)
+        for segment, (mask, r, c) in zip(segments, parts):
+            fine, coarse = lifted.keys(mask, r, c)
             if not len(fine):
                 continue
             best, best_overlap = None, self.config.associate_iou

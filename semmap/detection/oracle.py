@@ -35,11 +35,12 @@ class OracleDetector(Detector):
                 self._warned = True
             return
         stride = self.config.stride
-        inst = frame.instance_ids[::stride, ::stride].astype(np.int64).ravel()
+        strided = frame.instance_ids[::stride, ::stride]
+        inst = strided.astype(np.int64).ravel()
         cls = frame.class_ids[::stride, ::stride].astype(np.int64).ravel()
         instances, classes = majority_classes(inst, cls)
         # ids associate, not overlap: no coarse keys
-        lifted = lift_frame(frame, pose, self.config, np.isin(frame.instance_ids, instances), None)
+        lifted = lift_frame(frame, pose, self.config, np.isin(inst, instances).reshape(strided.shape), None)
         point_inst = inst[lifted.slot.ravel() >= 0]            # the instance of each lifted pixel, in row order
         order = np.argsort(point_inst, kind="stable")
         bounds = np.searchsorted(point_inst[order], np.stack([instances, instances + 1]))
