@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python experiments/bench_render.py
 	$(BIN)/python experiments/bench_mapping.py
 	$(BIN)/python experiments/bench_registration.py
+	$(BIN)/python experiments/bench_detection.py
 
 # Re-resolve the pins in pyproject.toml into requirements.lock (needs the package registry).
 lock:

@@ -26,7 +26,7 @@ from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
-from semmap.detection.fusion import FusedObject, lift_frame, merge_overlapping, object_boxes
+from semmap.detection.fusion import FusedObject, lift_frame, merge_overlapping, object_boxes, unpack_cells
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -60,15 +60,12 @@ class MaskProvider(Protocol):
     def __call__(self, frame: Frame) -> list[Segment]: ...
 
 
-#: ``RendererMasks`` looks for instances on every this-many-th pixel row and column.
-STRIDE_FIND = 2
-
-
 class RendererMasks:
     """The renderer's instance masks, degraded by ``config.masks`` with a generator seeded by ``config.seed``."""
 
     def __init__(self, config: DetectorConfig):
         self.noise = config.masks
+        self.step = config.stride
         self.rng = np.random.default_rng(config.seed)
 
     def __call__(self, frame: Frame) -> list[Segment]:
@@ -79,12 +76,12 @@ class RendererMasks:
         noise, rng = self.noise, self.rng
         ids, classes = frame.instance_ids, frame.class_ids
         pad = abs(noise.erode_px) + 1   # the crop around an instance holds its eroded or dilated mask
-        step = STRIDE_FIND
+        step = self.step
         segments = []
         # Each instance is cut out by its bounding box: whole-image comparisons and erosions per instance
-        # cost more than everything else lift2d does per frame. The boxes are found on every ``step``-th
-        # pixel (a quarter of the work) and widened by ``step - 1``: an instance none of those pixels sees
-        # is skipped, and it could not have been lifted anyway as long as lift2d's stride is a multiple of it.
+        # cost more than everything else lift2d does per frame. The boxes are found on the pixels lift2d
+        # lifts (every ``stride``-th row and column: a quarter of the work at 2) and widened by ``stride - 1``;
+        # an instance none of those pixels sees is skipped (lift2d could lift only its dilated mask, if any).
         for instance, box in enumerate(ndimage.find_objects(ids[::step, ::step]), start=1):
             if box is None:
                 continue
@@ -166,6 +163,7 @@ class Lift2dDetector(Detector):
         self.provider = load_provider(config.mask_provider, config)
         self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
         self._objects: list[FusedObject] = []
+        self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
 
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
         segments = self.provider(frame)
@@ -191,17 +189,24 @@ class Lift2dDetector(Detector):
             fine, coarse = lifted.keys(mask, r, c)
             if not len(fine):
                 continue
+            cells = unpack_cells(coarse)
+            lo, hi = cells.min(0), cells.max(0)
+            # only objects whose coarse bounding box meets the segment's can share a voxel with it
+            near = np.flatnonzero(np.all(self._bounds[:, :3] <= hi, 1) & np.all(self._bounds[:, 3:] >= lo, 1))
             best, best_overlap = None, self.config.associate_iou
-            for obj in self._objects:
-                shared = np.intersect1d(coarse, obj.coarse, assume_unique=True).size
+            for i in near:
+                shared = np.intersect1d(coarse, self._objects[i].coarse, assume_unique=True).size
                 if shared:
-                    overlap = shared / min(len(coarse), len(obj.coarse))
+                    overlap = shared / min(len(coarse), len(self._objects[i].coarse))
                     if overlap >= best_overlap:
-                        best, best_overlap = obj, overlap
+                        best, best_overlap = i, overlap
             if best is None:
-                best = FusedObject(fine[:0], coarse[:0])
-                self._objects.append(best)
-            best.add(fine, coarse, segment.scores)
+                best = len(self._objects)
+                self._objects.append(FusedObject(fine[:0], coarse[:0]))
+                self._bounds = np.vstack([self._bounds, np.concatenate([lo, hi])])
+            self._objects[best].add(fine, coarse, segment.scores)
+            self._bounds[best, :3] = np.minimum(self._bounds[best, :3], lo)
+            self._bounds[best, 3:] = np.maximum(self._bounds[best, 3:], hi)
 
     def candidates(self, floor_z: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Fused objects worth reporting, before labels: centroids, extents, raw class scores, support.
@@ -209,6 +214,8 @@ class Lift2dDetector(Detector):
         ``floor_z`` is the floor the boxes may rest on (``object_boxes``); None rests them on each other only.
         """
         self._objects = merge_overlapping(self._objects, self.config.associate_iou)
+        cells = [unpack_cells(o.coarse) for o in self._objects]
+        self._bounds = np.array([np.concatenate([c.min(0), c.max(0)]) for c in cells], np.int64).reshape(-1, 6)
         return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
