@@ -39,13 +39,17 @@ class OracleDetector(Detector):
         inst = strided.astype(np.int64).ravel()
         cls = frame.class_ids[::stride, ::stride].astype(np.int64).ravel()
         instances, classes = majority_classes(inst, cls)
+        labelled = classes > 0
+        instances, classes = instances[labelled], classes[labelled]
         # ids associate, not overlap: no coarse keys
         lifted = lift_frame(frame, pose, self.config, np.isin(inst, instances).reshape(strided.shape), None)
-        point_inst = inst[lifted.slot.ravel() >= 0]            # the instance of each lifted pixel, in row order
+        # the instance of each lifted pixel, in row order, in the frame's own integer type: a stable sort of
+        # 16-bit ids is a radix sort
+        point_inst = strided.ravel()[lifted.slot.ravel() >= 0]
         order = np.argsort(point_inst, kind="stable")
         bounds = np.searchsorted(point_inst[order], np.stack([instances, instances + 1]))
         for instance, class_id, lo, hi in zip(instances, classes, bounds[0], bounds[1]):
-            if class_id == 0 or lo == hi:
+            if lo == hi:
                 continue
             fine, coarse = lifted.keys_of_rows(order[lo:hi])
             scores = np.zeros(len(OBJECT_CLASSES))
