@@ -187,8 +187,8 @@ def test_lift2d_takes_a_users_segmenter_by_module_and_class(twin, monkeypatch):
 
 
 class _InstanceMasks:
-    """A user's segmenter: each labelled instance of the frame, as a whole-image mask or as its crop at an odd
-    offset (so the crop does not start on the lifted pixel grid)."""
+    """A user's segmenter: each labelled instance of the frame, as a whole-image boolean mask or as its crop of
+    0/1 bytes at an odd offset (so the crop does not start on the lifted pixel grid)."""
 
     def __init__(self, config, crop):
         self.crop = crop
@@ -200,14 +200,15 @@ class _InstanceMasks:
             rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
             top, left = max(rows[0] - 1 - rows[0] % 2, 0), max(cols[0] - 1 - cols[0] % 2, 0) | 1
             scores = scores_for(OBJECT_CLASSES[int(np.bincount(frame.class_ids[mask]).argmax()) - 1])[0]
-            if self.crop:
-                segments.append(Segment(mask[top:rows[-1] + 2, left:cols[-1] + 2], scores, (int(top), int(left))))
+            if self.crop:   # as 0/1 bytes, as many segmenters hand them out
+                crop = mask[top:rows[-1] + 2, left:cols[-1] + 2].astype(np.uint8)
+                segments.append(Segment(crop, scores, (int(top), int(left))))
             else:
                 segments.append(Segment(mask, scores))
         return segments
 
 
-def test_a_segment_cropped_at_an_offset_fuses_exactly_as_its_whole_image_mask(twin, monkeypatch):
+def test_a_segment_cropped_at_an_offset_in_bytes_fuses_exactly_as_its_whole_image_boolean_mask(twin, monkeypatch):
     frames, _ = twin
     module = types.ModuleType("crop_segmenter")
     module.Whole = lambda config: _InstanceMasks(config, crop=False)

@@ -48,10 +48,11 @@ class Segment:
 
     def strided(self, stride: int) -> tuple[np.ndarray, int, int]:
         """The mask's pixels on the image's every-``stride``-th row and column, and where that part starts in
-        the strided image (row, column)."""
+        the strided image (row, column). Any mask that is not boolean (0/1 integers) is read as one."""
         r0, c0 = self.offset
         first_r, first_c = -r0 % stride, -c0 % stride
-        return self.mask[first_r::stride, first_c::stride], (r0 + first_r) // stride, (c0 + first_c) // stride
+        part = np.asarray(self.mask[first_r::stride, first_c::stride], dtype=bool)
+        return part, (r0 + first_r) // stride, (c0 + first_c) // stride
 
 
 class MaskProvider(Protocol):
