@@ -1,7 +1,7 @@
 """Benchmark: every detector's inference time per map, side by side on the same frames and the same map.
 
 ``python experiments/bench_detection.py`` (``make bench`` runs the defaults: twin house:5 on the two-pass
-explore path, 1,000 frames, the largest map the twins give; about 4 minutes, 3 of them rendering). Each frame is rendered once
+explore path, 1,000 frames, the largest map the twins give; about 4 minutes, nearly all of it rendering and fusing). Each frame is rendered once
 (not timed), fused into the world map with its ground-truth pose (not timed) and handed to every per-frame
 detector in turn (``oracle``, ``lift2d``: their ``observe`` is timed frame by frame, so load changes hit all
 of them alike). At the end every detector's ``detect`` is timed on the same map (read once before, untimed). The table shows, per
