@@ -15,11 +15,12 @@ from semmap.types import Frame
 
 
 def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float = np.inf, stride: int = 1,
-                 mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 pixels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World points (N, 3) and their colours (N, 3, float in [0, 1]) of a frame's valid pixels.
 
     ``pose`` defaults to the frame's ground-truth pose; ``stride`` keeps every stride-th row and column;
-    ``mask`` (H, W) bool keeps only those pixels.
+    ``pixels`` lifts only those pixels instead, in that order: flat indices into the strided image whose depth
+    the caller has found valid (``valid_pixels``; detectors lift a few segments' pixels per frame).
     """
     pose = frame.pose_gt if pose is None else pose
     if pose is None:
@@ -27,19 +28,11 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
     k = frame.intrinsics
     height, width = frame.depth.shape
     depth = frame.depth[::stride, ::stride]
-    if mask is None:
-        valid = (depth > 0) & (depth <= max_depth)   # NaN fails both tests
-        if not np.isfinite(max_depth):
-            valid &= np.isfinite(depth)
-        pixels = np.flatnonzero(valid)
-    else:   # a segment's mask: test the depth of its pixels only (detectors lift many masks per frame)
-        pixels = np.flatnonzero(mask[::stride, ::stride])
+    if pixels is None:
+        pixels = np.flatnonzero(_depth_valid(depth, max_depth))
     rows, cols = np.divmod(pixels, depth.shape[1])
     full = rows * (stride * width) + cols * stride   # the pixels' indices in the full-resolution image
     z = frame.depth.reshape(-1)[full].astype(np.float64)
-    if mask is not None:
-        keep = np.isfinite(z) & (z > 0) & (z <= max_depth)
-        rows, cols, full, z = rows[keep], cols[keep], full[keep], z[keep]
     # camera point = (x_ray, y_ray, 1) * z per pixel; world = R camera + t, written out per axis: a third of the
     # passes over the points that a stacked (N, 3) array and a matrix product take, at 300,000 points a frame
     x_ray = ((np.arange(depth.shape[1]) * stride - k.cx) / k.fx)[cols]
@@ -50,6 +43,21 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
         points[:, axis] = (r[0] * x_ray + r[1] * y_ray + r[2]) * z + pose[axis, 3]
     colors = frame.rgb.reshape(-1, 3)[full].astype(np.float64) / 255.0
     return points, colors
+
+
+def valid_pixels(frame: Frame, mask: np.ndarray, max_depth: float, stride: int = 1) -> np.ndarray:
+    """Flat indices of the pixels of ``mask`` (over the strided image) with valid depth, in row order: what
+    ``back_project(..., pixels=...)`` lifts. Only the mask's pixels are tested."""
+    pixels = np.flatnonzero(mask)
+    rows, cols = np.divmod(pixels, mask.shape[1])
+    return pixels[_depth_valid(frame.depth[rows * stride, cols * stride], max_depth)]
+
+
+def _depth_valid(depth: np.ndarray, max_depth: float) -> np.ndarray:
+    valid = (depth > 0) & (depth <= max_depth)   # NaN fails both tests
+    if not np.isfinite(max_depth):
+        valid &= np.isfinite(depth)
+    return valid
 
 
 def voxel_downsample(points: np.ndarray, colors: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:

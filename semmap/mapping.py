@@ -278,11 +278,20 @@ class WorldMap:
 
     def points(self) -> tuple[np.ndarray, np.ndarray]:
         """Averaged voxel positions (N, 3) and colours (N, 3, in [0, 1]) of voxels seen ``min_observations`` times."""
-        sums = self._sums[:self.n_voxels]   # a view: a house's map holds millions of voxels
-        if self.config.min_observations > 1:
-            sums = sums[self._observations[:self.n_voxels] >= self.config.min_observations]
+        sums = self._sums[:self.n_voxels][self._seen()]   # a view when all are seen: a house holds millions
         hits = sums[:, 6:]
         return sums[:, :3] / hits, np.clip(sums[:, 3:6] / hits, 0.0, 1.0)
+
+    def heights(self) -> np.ndarray:
+        """The z of ``points()`` alone (N,): a detector that looks for the floor reads one column, not six."""
+        sums = self._sums[:self.n_voxels]
+        return (sums[:, 2] / sums[:, 6])[self._seen()]
+
+    def _seen(self) -> slice | np.ndarray:
+        """The voxels (of the first ``n_voxels``) seen ``min_observations`` times: all of them, or a mask."""
+        if self.config.min_observations > 1:
+            return self._observations[:self.n_voxels] >= self.config.min_observations
+        return slice(None)
 
     def budgeted_points(self, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """At most ``point_budget`` of ``points()``: a random subset drawn by ``seed`` (kept in map order)."""

@@ -12,7 +12,8 @@ import pytest
 from semmap.detection import CLASS_LIST, DetectorConfig, MaskNoiseConfig, make_detector
 from semmap.detection.base import OBJECT_CLASSES, finalise, floor_height, rest_on_supports, temper
 from semmap.detection.calibration import Calibration, bundled_calibration, fit
-from semmap.detection.lift2d import Segment
+from semmap.detection.fusion import instance_mask, labelled_instances
+from semmap.detection.lift2d import Segment, erode
 from semmap.errors import InputError
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.mapping import MappingConfig, WorldMap
@@ -129,9 +130,9 @@ def test_the_floor_is_the_densest_low_layer_of_the_map_and_none_without_one(rng)
     floor = np.column_stack([rng.uniform(0, 4, (20000, 2)), rng.normal(0.3, 0.004, 20000)])
     legs = np.column_stack([rng.uniform(1, 1.1, (3000, 2)), rng.uniform(0.3, 1.0, 3000)])
     noise = np.column_stack([rng.uniform(0, 4, (50, 2)), rng.uniform(0.1, 0.3, 50)])   # stray points below
-    assert floor_height(np.vstack([floor, legs, noise])) == pytest.approx(0.3, abs=0.003)
-    assert floor_height(legs) is None
-    assert floor_height(np.zeros((0, 3))) is None
+    assert floor_height(np.vstack([floor, legs, noise])[:, 2]) == pytest.approx(0.3, abs=0.003)
+    assert floor_height(legs[:, 2]) is None
+    assert floor_height(np.zeros(0)) is None
 
 
 def test_oracle_boxes_resting_on_their_supports_fit_the_ground_truth_better(twin):
@@ -231,6 +232,37 @@ def test_a_segment_reaching_outside_the_image_names_the_mask_provider(twin, monk
     with pytest.raises(InputError, match="does not lie inside") as err:
         detect(DetectorConfig(name="lift2d", mask_provider="bad_segmenter:Bad"), frames[:1])
     assert "detector.mask_provider" in str(err.value)
+
+
+def test_mask_erosion_and_dilation_are_scipys_with_nothing_outside_the_mask(rng):
+    from scipy import ndimage
+
+    for shape in [(1, 1), (2, 7), (40, 30), (61, 83)]:
+        mask = ndimage.binary_opening(rng.random(shape) < 0.7)
+        mask[0] = mask[:, -1] = True   # touching the border: outside counts as empty
+        for pixels in (1, 2, 3):
+            np.testing.assert_array_equal(erode(mask, pixels), ndimage.binary_erosion(mask, iterations=pixels))
+            np.testing.assert_array_equal(erode(mask, -pixels), ndimage.binary_dilation(mask, iterations=pixels))
+        np.testing.assert_array_equal(erode(mask, 0), mask)
+
+
+def test_an_instance_takes_its_pixels_most_frequent_class_and_unlabelled_majorities_are_dropped():
+    ids = np.array([[7, 7, 7, 3, 3, 0],
+                    [7, 9, 9, 3, 3, 0],
+                    [5, 5, 9, 9, 12, 12]], np.uint16)
+    classes = np.array([[4, 4, 2, 0, 0, 6],
+                        [4, 0, 0, 0, 8, 0],
+                        [1, 3, 0, 2, 2, 5]], np.uint8)
+    # 7: 4 4 2 4 -> 4; 3: 0 0 0 8 -> unlabelled majority; 9: 0 0 0 2 -> unlabelled; 5: 1 3 -> tie, the lower;
+    # 12: 2 5 -> tie, the lower; 0 (no instance) is an id like any other here: 6 0 -> tie, 0 -> dropped
+    instances, labels = labelled_instances(ids, classes)
+    np.testing.assert_array_equal(instances, [5, 7, 12])
+    np.testing.assert_array_equal(labels, [1, 4, 2])
+    np.testing.assert_array_equal(instance_mask(ids, instances), np.isin(ids, [5, 7, 12]))
+    np.testing.assert_array_equal(labelled_instances(ids[:, ::2], classes[:, ::2])[0], [5, 7, 12])   # views
+    assert labelled_instances(ids, np.zeros_like(classes))[0].size == 0
+    with pytest.raises(ValueError, match="non-negative"):
+        labelled_instances(ids.astype(np.int32) - 1, classes)
 
 
 def test_unloadable_mask_provider_names_the_field():

@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from semmap.geometry import back_project
+from semmap.geometry import back_project, valid_pixels
 from semmap.mapping import MappingConfig, VoxelIndex, WorldMap, pack_cells
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
@@ -80,8 +80,9 @@ def test_back_projection_is_the_pinhole_equations_pixel_by_pixel_and_drops_inval
     mask[2:20, 5:40] = True
     k = frame.intrinsics
     for stride in (1, 2, 3):
-        for segment in (None, mask):
-            points, colors = back_project(frame, pose, 5.0, stride, segment)
+        for segment in (None, mask):   # a segment's mask: its valid pixels on the strided grid are lifted
+            pixels = None if segment is None else valid_pixels(frame, segment[::stride, ::stride], 5.0, stride)
+            points, colors = back_project(frame, pose, 5.0, stride, pixels)
             expected, expected_colors = [], []
             for v in range(0, k.height, stride):
                 for u in range(0, k.width, stride):
@@ -157,6 +158,8 @@ def test_min_observations_drops_voxels_seen_in_one_frame_only():
              for f in (left, right)]
     assert both.n_voxels == len(np.union1d(*cells))
     assert len(both.points()[0]) == len(np.intersect1d(*cells)) > 0
+    for world in (both, seen_once):   # the heights the detectors read are those same voxels' z
+        np.testing.assert_array_equal(world.heights(), world.points()[0][:, 2])
 
 
 def test_voxels_hit_in_one_frame_are_deleted_once_prune_after_frames_pass_and_the_others_kept_exactly():

@@ -3,7 +3,8 @@
 JSON readers: a written results document reads back bit for bit, and no JSON value whatsoever makes a reader
 fail with anything but an InputError. OMQ: the score does not depend on the order of the proposals, stays in
 [0, 1], is exactly 1 for a perfect map, and a proposal with all its mass on background changes no quality
-(only the FP count). A few-thousand-case exhaustive sweep backs the random JSON damage up.
+(only the FP count). A few-thousand-case exhaustive sweep backs the random JSON damage up. The detectors' fast
+key-set operations give numpy's sets.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import gt_doc, one_hot, results_doc
+from semmap.arrays import sorted_unique, union_sorted
 from semmap.errors import InputError
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.io.benchbot import DEFAULT_CLASS_LIST, DEFAULT_TASK, parse_ground_truth, parse_results, results_to_dict
@@ -297,3 +299,16 @@ def test_a_proposal_with_all_mass_on_background_changes_no_quality_only_the_fp_c
     assert abs(b.avg_fp_quality - (b.fp - a.fp_cost) / b.fp) <= 1e-12
     if a.fp == 0 or a.fp_cost == 0:
         assert b.avg_fp_quality == a.avg_fp_quality == 1.0
+
+
+# ---------------------------------------------------------------------------------------------- key sets
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(0, 2 ** 63 - 1), max_size=60), st.lists(st.integers(0, 2 ** 63 - 1), max_size=60),
+       st.integers(1, 8))
+def test_the_fast_key_set_operations_give_numpys_results(a, b, spread):
+    a = np.array(a, np.int64) // spread * spread   # repeated values too
+    b = np.array(b, np.int64) // spread * spread
+    np.testing.assert_array_equal(sorted_unique(a), np.unique(a))
+    np.testing.assert_array_equal(union_sorted(np.unique(a), np.unique(b)), np.union1d(a, b))

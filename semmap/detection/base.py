@@ -230,16 +230,16 @@ def rest_on_supports(centroids: np.ndarray, extents: np.ndarray, floor_z: float 
     return (lo + hi) / 2.0, np.maximum(hi - lo, 1e-3)
 
 
-def floor_height(points: np.ndarray) -> float | None:
-    """The floor's height in a world map (z up): the densest ``FLOOR_BIN`` layer of heights within
-    ``FLOOR_SEARCH`` of the lowest points, refined to the median height around it; None when no layer holds
-    ``FLOOR_MIN_SHARE`` of the points (no floor in view).
+def floor_height(z: np.ndarray) -> float | None:
+    """The floor's height in a world map (z up) from its points' heights ``z``: the densest ``FLOOR_BIN``
+    layer of heights within ``FLOOR_SEARCH`` of the lowest points, refined to the median height around it;
+    None when no layer holds ``FLOOR_MIN_SHARE`` of the points (no floor in view).
 
     A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it cost
     30-95 ms on the twins' maps of 1-2 million points against 150-180 ms for the plane fit, and a
     detector's whole inference has 2 s.
     """
-    z = np.asarray(points, float).reshape(-1, 3)[:, 2]
+    z = np.asarray(z, float).ravel()
     if len(z) < 100:
         return None
     lowest = float(np.percentile(z, 0.5))

@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semmap.arrays import sorted_unique, union_sorted
 from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points, rest_on_supports
-from semmap.geometry import back_project
+from semmap.geometry import back_project, valid_pixels
 from semmap.mapping import KEY_BITS, pack_cells
 from semmap.types import Frame
 
@@ -38,18 +39,6 @@ class FusedObject:
         self.observations += observations
 
 
-def union_sorted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The sorted union of two sorted unique key arrays (a merge: ``np.union1d`` re-hashes both every time)."""
-    if not len(a) or not len(b):
-        return (b if not len(a) else a).copy()
-    merged = np.concatenate([a, b])
-    merged.sort(kind="stable")   # two sorted runs: timsort merges them in linear time
-    keep = np.empty(len(merged), bool)
-    keep[0] = True
-    np.not_equal(merged[1:], merged[:-1], out=keep[1:])
-    return merged[keep]
-
-
 def unpack_cells(keys: np.ndarray) -> np.ndarray:
     """Integer voxel cells (N, 3) of packed keys (the inverse of ``semmap.mapping.pack_cells``)."""
     keys = np.asarray(keys, np.int64)
@@ -57,16 +46,44 @@ def unpack_cells(keys: np.ndarray) -> np.ndarray:
     return cells - _OFFSET
 
 
+def labelled_instances(ids: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The instances of an image of non-negative integer instance ids whose most frequent class (over their
+    pixels in ``classes``, the same shape) is not 0 (unlabelled: walls, floor), sorted (int64), and those
+    classes. Ties go to the lower class."""
+    if ids.dtype.kind != "u" and ids.size and ids.min() < 0:
+        raise ValueError(f"instance ids must be non-negative, got {ids.min()}")
+    labelled = sorted_unique(ids[classes > 0]).astype(np.int64)
+    if not len(labelled):
+        return labelled, labelled
+    rank = np.full(int(ids.max()) + 1, -1, np.int32)   # each id's row among ``labelled``
+    rank[labelled] = np.arange(len(labelled))
+    pixel_rank = rank.take(ids)   # ``take``: a third of the time of indexing by a 2-D array
+    inside = pixel_rank >= 0
+    base = int(classes.max()) + 1
+    counts = np.bincount(pixel_rank[inside] * base + classes[inside], minlength=len(labelled) * base)
+    best = counts.reshape(len(labelled), base).argmax(1)
+    keep = best > 0
+    return labelled[keep], best[keep]
+
+
+def instance_mask(ids: np.ndarray, instances: np.ndarray) -> np.ndarray:
+    """The pixels of an image of non-negative integer instance ids that belong to one of ``instances``."""
+    member = np.zeros(int(ids.max()) + 1 if ids.size else 1, bool)
+    member[instances[instances < len(member)]] = True
+    return member.take(ids)
+
+
 @dataclass
 class LiftedFrame:
     """A frame's segment pixels lifted to the world once, so that each of its segments only selects keys.
 
-    ``slot`` (strided H, W) is each pixel's row in ``fine`` (-1: not lifted); ``fine`` holds the packed
-    detector-voxel keys of the lifted pixels; ``coarse_ratio`` is the coarse voxel in detector voxels (0: no
-    coarse keys).
+    ``pixels`` are the lifted pixels (flat indices into the strided image, in row order) and ``fine`` their
+    packed detector-voxel keys; ``slot`` (strided H, W) is each pixel's row in them (-1: not lifted);
+    ``coarse_ratio`` is the coarse voxel in detector voxels (0: no coarse keys).
     """
 
     stride: int
+    pixels: np.ndarray
     slot: np.ndarray
     fine: np.ndarray
     coarse_ratio: int
@@ -80,10 +97,10 @@ class LiftedFrame:
     def keys_of_rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Sorted unique fine and coarse keys of the lifted pixels ``rows`` (coarse: of the fine cells, far
         fewer than the pixels)."""
-        fine = np.unique(self.fine[rows])
+        fine = sorted_unique(self.fine[rows])
         if not self.coarse_ratio:
             return fine, fine[:0]
-        return fine, np.unique(pack_cells(np.floor_divide(unpack_cells(fine), self.coarse_ratio)))
+        return fine, sorted_unique(pack_cells(np.floor_divide(unpack_cells(fine), self.coarse_ratio)))
 
 
 def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.ndarray,
@@ -96,14 +113,11 @@ def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.
     """
     ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
     stride = config.stride
-    depth = frame.depth[::stride, ::stride]
-    valid = mask & np.isfinite(depth) & (depth > 0) & (depth <= config.max_depth)
-    full = np.zeros(frame.depth.shape, bool)
-    full[::stride, ::stride] = mask
-    points, _ = back_project(frame, pose, config.max_depth, stride, mask=full)   # ``valid``, in row order
-    slot = np.full(depth.shape, -1, np.int64)
-    slot[valid] = np.arange(len(points))
-    return LiftedFrame(stride, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)
+    pixels = valid_pixels(frame, mask, config.max_depth, stride)
+    points, _ = back_project(frame, pose, config.max_depth, stride, pixels=pixels)
+    slot = np.full(mask.shape, -1, np.int32)
+    slot.reshape(-1)[pixels] = np.arange(len(pixels), dtype=np.int32)
+    return LiftedFrame(stride, pixels, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)
 
 
 def object_boxes(objects: list[FusedObject], config: DetectorConfig, floor_z: float | None = None
@@ -141,15 +155,32 @@ def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[Fu
     into fragments that only overlap once both are complete; this joins them. Larger objects absorb smaller.
     """
     objects = sorted(objects, key=lambda o: -len(o.coarse))
+    # only objects whose coarse bounding boxes meet can share a voxel: the box test skips most pairs
+    boxes = [coarse_box(o) for o in objects]
+    alive = [True] * len(objects)
     merged = True
     while merged:
         merged = False
         for i, big in enumerate(objects):
+            if not alive[i]:
+                continue
             for j in range(len(objects) - 1, i, -1):
+                if not alive[j] or not all(a <= d and c <= b for a, b, c, d in zip(boxes[i][0], boxes[i][1],
+                                                                                   boxes[j][0], boxes[j][1])):
+                    continue
                 small = objects[j]
                 shared = np.intersect1d(big.coarse, small.coarse, assume_unique=True).size
                 if shared and shared / min(len(big.coarse), len(small.coarse)) >= min_overlap:
                     big.add(small.keys, small.coarse, small.scores, small.observations)
-                    del objects[j]
+                    boxes[i] = tuple(map(min, boxes[i][0], boxes[j][0])), tuple(map(max, boxes[i][1], boxes[j][1]))
+                    alive[j] = False
                     merged = True
-    return objects
+    return [o for o, keep in zip(objects, alive) if keep]
+
+
+def coarse_box(obj: FusedObject) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The lowest and highest corner of an object's coarse cells (empty objects get an empty box)."""
+    if not len(obj.coarse):
+        return (1 << KEY_BITS,) * 3, (-(1 << KEY_BITS),) * 3
+    cells = unpack_cells(obj.coarse)
+    return tuple(cells.min(0).tolist()), tuple(cells.max(0).tolist())

@@ -26,7 +26,8 @@ from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
-from semmap.detection.fusion import FusedObject, lift_frame, merge_overlapping, object_boxes, unpack_cells
+from semmap.detection.fusion import (FusedObject, labelled_instances, lift_frame, merge_overlapping, object_boxes,
+                                     unpack_cells)
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -80,22 +81,21 @@ class RendererMasks:
         step = self.step
         segments = []
         # Each instance is cut out by its bounding box: whole-image comparisons and erosions per instance
-        # cost more than everything else lift2d does per frame. The boxes are found on the pixels lift2d
-        # lifts (every ``stride``-th row and column: a quarter of the work at 2) and widened by ``stride - 1``;
-        # an instance none of those pixels sees is skipped (lift2d could lift only its dilated mask, if any).
-        for instance, box in enumerate(ndimage.find_objects(ids[::step, ::step]), start=1):
-            if box is None:
+        # cost more than everything else lift2d does per frame. The boxes and each instance's class (its
+        # pixels' most frequent one) are found on the pixels lift2d lifts (every ``stride``-th row and
+        # column: a quarter of the work at 2), and the boxes widened by ``stride - 1``; an instance none of
+        # those pixels sees is skipped (lift2d could lift only its dilated mask, if any), and so is one whose
+        # class is 0 (walls, floor) before its full-resolution mask is cut out.
+        strided = ids[::step, ::step]
+        boxes = ndimage.find_objects(strided)
+        for instance, class_id in zip(*labelled_instances(strided, classes[::step, ::step])):
+            if instance == 0 or rng.random() < noise.miss_rate:   # id 0: no instance
                 continue
+            box = boxes[instance - 1]
             crop = tuple(slice(max(s.start * step - (step - 1) - pad, 0), s.stop * step + pad) for s in box)
             mask = ids[crop] == instance
-            class_id = int(np.bincount(classes[crop][mask]).argmax())
-            if class_id == 0 or rng.random() < noise.miss_rate:
-                continue
-            if noise.erode_px > 0:
-                mask = ndimage.binary_erosion(mask, iterations=noise.erode_px)
-            elif noise.erode_px < 0:
-                mask = ndimage.binary_dilation(mask, iterations=-noise.erode_px)
-            if mask.sum() < noise.min_pixels:
+            mask = erode(mask, noise.erode_px)
+            if np.count_nonzero(mask) < noise.min_pixels:
                 continue
             label = class_id - 1
             if rng.random() < noise.confusion_rate:
@@ -104,6 +104,33 @@ class RendererMasks:
             scores[label] = 1.0
             segments.append(Segment(mask, scores, (crop[0].start, crop[1].start)))
         return segments
+
+
+def erode(mask: np.ndarray, pixels: int) -> np.ndarray:
+    """``mask`` eroded (``pixels`` > 0) or dilated (< 0) by that many steps of the 4-neighbour cross, with
+    nothing outside the array: what ``scipy.ndimage.binary_erosion``/``binary_dilation`` give with their
+    default structure, ``iterations=abs(pixels)`` and ``border_value=0`` (a test compares them).
+
+    Written out as four shifted ANDs (ORs) per step because scipy's loop over a general structuring element
+    took 30 us on a 40x30 crop, 0.22 ms on 120x100 and 2.2 ms on 300x400, against 14, 36 and 80 us here: it
+    was the largest per-frame cost of the renderer's mask provider.
+    """
+    for _ in range(abs(pixels)):
+        out = mask.copy()
+        if pixels > 0:
+            out[1:] &= mask[:-1]
+            out[:-1] &= mask[1:]
+            out[:, 1:] &= mask[:, :-1]
+            out[:, :-1] &= mask[:, 1:]
+            out[0] = out[-1] = False
+            out[:, 0] = out[:, -1] = False
+        else:
+            out[1:] |= mask[:-1]
+            out[:-1] |= mask[1:]
+            out[:, 1:] |= mask[:, :-1]
+            out[:, :-1] |= mask[:, 1:]
+        mask = out
+    return mask
 
 
 class TumYoloBoxes:
@@ -220,4 +247,4 @@ class Lift2dDetector(Detector):
         return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
-        return finalise(self.config, *self.candidates(floor_height(world.points()[0])), self.calibration)
+        return finalise(self.config, *self.candidates(floor_height(world.heights())), self.calibration)

@@ -13,7 +13,7 @@ import logging
 import numpy as np
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
-from semmap.detection.fusion import FusedObject, lift_frame, object_boxes
+from semmap.detection.fusion import FusedObject, instance_mask, labelled_instances, lift_frame, object_boxes
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
@@ -35,17 +35,13 @@ class OracleDetector(Detector):
                 self._warned = True
             return
         stride = self.config.stride
-        strided = frame.instance_ids[::stride, ::stride]
-        inst = strided.astype(np.int64).ravel()
-        cls = frame.class_ids[::stride, ::stride].astype(np.int64).ravel()
-        instances, classes = majority_classes(inst, cls)
-        labelled = classes > 0
-        instances, classes = instances[labelled], classes[labelled]
+        ids = frame.instance_ids[::stride, ::stride]
+        instances, classes = labelled_instances(ids, frame.class_ids[::stride, ::stride])
         # ids associate, not overlap: no coarse keys
-        lifted = lift_frame(frame, pose, self.config, np.isin(inst, instances).reshape(strided.shape), None)
+        lifted = lift_frame(frame, pose, self.config, instance_mask(ids, instances), None)
         # the instance of each lifted pixel, in row order, in the frame's own integer type: a stable sort of
         # 16-bit ids is a radix sort
-        point_inst = strided.ravel()[lifted.slot.ravel() >= 0]
+        point_inst = ids.ravel()[lifted.pixels]
         order = np.argsort(point_inst, kind="stable")
         bounds = np.searchsorted(point_inst[order], np.stack([instances, instances + 1]))
         for instance, class_id, lo, hi in zip(instances, classes, bounds[0], bounds[1]):
@@ -59,21 +55,6 @@ class OracleDetector(Detector):
 
     def detect(self, world) -> ObjectMap:
         centroids, extents, scores, _ = object_boxes(list(self._objects.values()), self.config,
-                                                     floor_height(world.points()[0]))
+                                                     floor_height(world.heights()))
         return finalise(self.config, centroids, extents, scores)
 
-
-def majority_classes(instances: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The instance ids that cover some labelled pixel, and each one's most frequent class over all its pixels
-    (0 when unlabelled pixels are the majority), from flat per-pixel instance and class ids."""
-    labelled = np.unique(instances[classes > 0])
-    if not len(labelled):
-        return labelled, labelled
-    keep = np.isin(instances, labelled)
-    base = int(classes.max()) + 1
-    codes, counts = np.unique(instances[keep] * base + classes[keep], return_counts=True)
-    pairs = np.stack([codes // base, codes % base], axis=1)
-    order = np.lexsort((-counts, pairs[:, 0]))          # per instance, the most frequent class first
-    first = np.r_[True, pairs[order[1:], 0] != pairs[order[:-1], 0]]
-    best = pairs[order[first]]
-    return best[:, 0], best[:, 1]
