@@ -25,6 +25,7 @@ import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
+from semmap.arrays import sorted_unique, union_sorted
 from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene
 
 log = logging.getLogger(__name__)
@@ -316,7 +317,7 @@ class FloorView:
         # a ray sees up to and including its first blocked sample
         visible = np.cumsum(hit, axis=1) - hit < 1
         visible &= inside
-        return np.unique(np.ravel_multi_index((cells[..., 0][visible], cells[..., 1][visible]), self.shape))
+        return sorted_unique(np.ravel_multi_index((cells[..., 0][visible], cells[..., 1][visible]), self.shape))
 
 
 #: The explorer drives on while its route's heading is within this many turn steps of its own.
@@ -379,7 +380,7 @@ def explore_path(scene: Scene, config: PathConfig, start: np.ndarray) -> np.ndar
             ahead = pose[:2] + config.step * np.array([np.cos(heading), np.sin(heading)])
             if free.segment_free(pose[:2], ahead):
                 there = view.seen(ahead, heading)
-                walk = gain(there if here is None else np.union1d(here, there))
+                walk = gain(there if here is None else union_sorted(here, there))
                 if walk / (abs(k) + 1) > best_rate:
                     best_rate, best_action = walk / (abs(k) + 1), (int(k), True)
         if best_action is not None and best_rate >= config.explore_min_gain_m2:
