@@ -6,6 +6,12 @@ on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, a
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
 keyframes. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
 composes them. Targets from the issue are printed beside the measured values.
+
+Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
+process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
+what ``semmap run ... registration=METHOD`` gives on the same frames. ``--seeds 0 1 2`` runs the variants that
+use FGR (``fgr_seed``, ``fgr``, ``fgr_icp``) once per seed on the same frames and adds their mean and range: one
+300-frame FGR trajectory is one draw, and its ATE moves by centimetres from one seed to the next.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+import open3d as o3d
 import pandas as pd
 
 from semmap.config import compose_config
@@ -30,6 +37,9 @@ from semmap.types import Trajectory
 
 log = logging.getLogger("bench_registration")
 
+#: The variants whose results depend on Open3D's random generator (FGR's tuple test).
+RANDOM_METHODS = ("fgr_seed", "fgr", "fgr_icp")
+
 
 def registration_config(scene: str, method: str, overrides: list[str]) -> RegistrationConfig:
     """The registration settings ``semmap run scene=SCENE registration=METHOD OVERRIDES...`` runs with."""
@@ -37,8 +47,9 @@ def registration_config(scene: str, method: str, overrides: list[str]) -> Regist
                           PipelineConfig).registration
 
 
-def evaluate(config: RegistrationConfig, frames, times_window: bool) -> dict:
+def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) -> dict:
     method = config.method
+    o3d.utility.random.seed(seed)   # as semmap run seeds it
     registrar = make_registrar(config)
     per_frame = []
     start = time.perf_counter()
@@ -50,7 +61,7 @@ def evaluate(config: RegistrationConfig, frames, times_window: bool) -> dict:
     elapsed = time.perf_counter() - start
     stamps = np.array([f.timestamp for f in frames])
     err = trajectory_errors(Trajectory(stamps, poses), Trajectory(stamps, np.array([f.pose_gt for f in frames])))
-    row = {"method": method, "frames": len(frames), **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
+    row = {"method": method, "seed": seed, "frames": len(frames), **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
            "failures": registrar.failures, "loop_closures": getattr(registrar, "loop_closures", 0),
            "frames_per_s": len(frames) / elapsed}
     if times_window and len(frames) >= 300:
@@ -66,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="twin scenes to run (one 300-frame trajectory's ATE moves by centimetres with tiny "
                              "numerical differences: compare variants over several)")
     parser.add_argument("--only", choices=("twin", "tum"), help="run only the twins or only the TUM cabinet")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0],
+                        help="seeds of Open3D's generator for the FGR variants (" + ", ".join(RANDOM_METHODS)
+                             + "), each run on the same frames; the others run with the first")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
                         help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
     args = parser.parse_args(argv)
@@ -79,28 +93,50 @@ def main(argv: list[str] | None = None) -> int:
             log.info("rendering %d frames of the twin %s", source.n_frames, twin)
             frames = [source.frame(i) for i in range(source.n_frames)]
             for method in args.methods:
-                log.info("twin %s: %s", twin, method)
-                rows.append({"scene": f"twin {twin}",
-                             **evaluate(registration_config(twin, method, args.overrides), frames, True)})
+                for seed in seeds_of(method, args.seeds):
+                    log.info("twin %s: %s (seed %d)", twin, method, seed)
+                    rows.append({"scene": f"twin {twin}",
+                                 **evaluate(registration_config(twin, method, args.overrides), frames, True, seed)})
     if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
         for method in args.methods:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
-            log.info("TUM fr3/cabinet: %s", method)
-            rows.append({"scene": "TUM fr3/cabinet",
-                         **evaluate(registration_config("tum_fr3_cabinet", method, args.overrides), tum_frames,
-                                    False)})
+            for seed in seeds_of(method, args.seeds):
+                log.info("TUM fr3/cabinet: %s (seed %d)", method, seed)
+                rows.append({"scene": "TUM fr3/cabinet",
+                             **evaluate(registration_config("tum_fr3_cabinet", method, args.overrides), tum_frames,
+                                        False, seed)})
     table = pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(args.twins) > 1 and len(twins):
-        mean = twins.groupby("method", sort=False).mean(numeric_only=True).reset_index()
-        table = pd.concat([table, mean.assign(scene=f"mean of {len(args.twins)} twins")], ignore_index=True)
+        first = twins[twins["seed"] == args.seeds[0]]
+        mean = first.groupby("method", sort=False).mean(numeric_only=True).reset_index()
+        table = pd.concat([table, mean.assign(scene=f"mean of {len(args.twins)} twins (seed {args.seeds[0]})")],
+                          ignore_index=True)
+    if len(args.seeds) > 1 and rows:
+        spread = seed_spread(table[~table["scene"].str.startswith("mean")])
+        sys.stdout.write(f"ATE of the FGR variants over seeds {' '.join(map(str, args.seeds))} (same frames)\n"
+                         + markdown(spread, digits=4) + "\n\n")
     sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: twin fgr_icp ATE <= 0.03 m, "
                      "multiway <= 0.02 m; TUM best <= 0.05 m; cost ratio <= 1.3 for incremental variants)\n"
                      + markdown(table, digits=4) + "\n")
     return 0
+
+
+def seeds_of(method: str, seeds: list[int]) -> list[int]:
+    """The seeds a variant runs with: all of them for the FGR variants, the first for the deterministic ones."""
+    return list(seeds) if method in RANDOM_METHODS else list(seeds[:1])
+
+
+def seed_spread(table: pd.DataFrame) -> pd.DataFrame:
+    """Per scene and FGR variant: the ATE's mean, min and max over the seeds, and the failures' mean."""
+    runs = table[table["method"].isin(RANDOM_METHODS)]
+    return runs.groupby(["scene", "method"], sort=False).agg(
+        seeds=("seed", "size"), ate_mean_m=("ate_rmse_m", "mean"), ate_min_m=("ate_rmse_m", "min"),
+        ate_max_m=("ate_rmse_m", "max"), ate_aligned_mean_m=("ate_aligned_rmse_m", "mean"),
+        failures_mean=("failures", "mean")).reset_index()
 
 
 if __name__ == "__main__":
