@@ -14,43 +14,56 @@ import open3d as o3d
 from semmap.types import Frame
 
 
-def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float = np.inf, stride: int = 1,
-                 pixels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float = np.inf,
+                 stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """World points (N, 3) and their colours (N, 3, float in [0, 1]) of a frame's valid pixels.
 
-    ``pose`` defaults to the frame's ground-truth pose; ``stride`` keeps every stride-th row and column;
-    ``pixels`` lifts only those pixels instead, in that order: flat indices into the strided image whose depth
-    the caller has found valid (``valid_pixels``; detectors lift a few segments' pixels per frame).
+    ``pose`` defaults to the frame's ground-truth pose; ``stride`` keeps every stride-th row and column.
     """
+    pose = _pose_of(frame, pose)
+    depth = frame.depth[::stride, ::stride]
+    rows, cols = np.divmod(np.flatnonzero(_depth_valid(depth, max_depth)), depth.shape[1])
+    full = rows * (stride * frame.depth.shape[1]) + cols * stride   # indices in the full-resolution image
+    points = _to_world(frame, pose, stride, rows, cols, frame.depth.reshape(-1)[full].astype(np.float64))
+    return points, frame.rgb.reshape(-1, 3)[full].astype(np.float64) / 255.0
+
+
+def lift_mask(frame: Frame, pose: np.ndarray, mask: np.ndarray, max_depth: float,
+              stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of ``mask`` (over the strided image) with valid depth, as flat indices into the strided image
+    in row order, and their world points (N, 3), as ``back_project`` computes them.
+
+    Only the mask's pixels are tested and lifted, and no colours are read: detectors lift a few segments'
+    pixels per frame, thousands of times per map.
+    """
+    pixels = np.flatnonzero(mask)
+    rows, cols = np.divmod(pixels, mask.shape[1])
+    z = frame.depth.reshape(-1)[rows * (stride * frame.depth.shape[1]) + cols * stride]
+    keep = _depth_valid(z, max_depth)
+    points = _to_world(frame, _pose_of(frame, pose), stride, rows[keep], cols[keep], z[keep].astype(np.float64))
+    return pixels[keep], points
+
+
+def _pose_of(frame: Frame, pose: np.ndarray | None) -> np.ndarray:
     pose = frame.pose_gt if pose is None else pose
     if pose is None:
         raise ValueError(f"frame {frame.index} has no pose to back-project with")
+    return pose
+
+
+def _to_world(frame: Frame, pose: np.ndarray, stride: int, rows: np.ndarray, cols: np.ndarray,
+              z: np.ndarray) -> np.ndarray:
+    """World points of strided pixels (``rows``, ``cols``) at z-depths ``z``."""
     k = frame.intrinsics
-    height, width = frame.depth.shape
-    depth = frame.depth[::stride, ::stride]
-    if pixels is None:
-        pixels = np.flatnonzero(_depth_valid(depth, max_depth))
-    rows, cols = np.divmod(pixels, depth.shape[1])
-    full = rows * (stride * width) + cols * stride   # the pixels' indices in the full-resolution image
-    z = frame.depth.reshape(-1)[full].astype(np.float64)
     # camera point = (x_ray, y_ray, 1) * z per pixel; world = R camera + t, written out per axis: a third of the
     # passes over the points that a stacked (N, 3) array and a matrix product take, at 300,000 points a frame
-    x_ray = ((np.arange(depth.shape[1]) * stride - k.cx) / k.fx)[cols]
-    y_ray = ((np.arange(depth.shape[0]) * stride - k.cy) / k.fy)[rows]
+    x_ray = ((np.arange(-(-frame.depth.shape[1] // stride)) * stride - k.cx) / k.fx)[cols]
+    y_ray = ((np.arange(-(-frame.depth.shape[0] // stride)) * stride - k.cy) / k.fy)[rows]
     points = np.empty((len(z), 3))
     for axis in range(3):
         r = pose[axis, :3]
         points[:, axis] = (r[0] * x_ray + r[1] * y_ray + r[2]) * z + pose[axis, 3]
-    colors = frame.rgb.reshape(-1, 3)[full].astype(np.float64) / 255.0
-    return points, colors
-
-
-def valid_pixels(frame: Frame, mask: np.ndarray, max_depth: float, stride: int = 1) -> np.ndarray:
-    """Flat indices of the pixels of ``mask`` (over the strided image) with valid depth, in row order: what
-    ``back_project(..., pixels=...)`` lifts. Only the mask's pixels are tested."""
-    pixels = np.flatnonzero(mask)
-    rows, cols = np.divmod(pixels, mask.shape[1])
-    return pixels[_depth_valid(frame.depth[rows * stride, cols * stride], max_depth)]
+    return points
 
 
 def _depth_valid(depth: np.ndarray, max_depth: float) -> np.ndarray:

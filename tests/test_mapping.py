@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from semmap.geometry import back_project, valid_pixels
+from semmap.geometry import back_project, lift_mask
 from semmap.mapping import MappingConfig, VoxelIndex, WorldMap, pack_cells
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
@@ -81,9 +81,11 @@ def test_back_projection_is_the_pinhole_equations_pixel_by_pixel_and_drops_inval
     k = frame.intrinsics
     for stride in (1, 2, 3):
         for segment in (None, mask):   # a segment's mask: its valid pixels on the strided grid are lifted
-            pixels = None if segment is None else valid_pixels(frame, segment[::stride, ::stride], 5.0, stride)
-            points, colors = back_project(frame, pose, 5.0, stride, pixels)
-            expected, expected_colors = [], []
+            if segment is None:
+                points, colors = back_project(frame, pose, 5.0, stride)
+            else:
+                pixels, points = lift_mask(frame, pose, segment[::stride, ::stride], 5.0, stride)
+            expected, expected_colors, expected_pixels = [], [], []
             for v in range(0, k.height, stride):
                 for u in range(0, k.width, stride):
                     z = float(depth[v, u])
@@ -91,8 +93,12 @@ def test_back_projection_is_the_pinhole_equations_pixel_by_pixel_and_drops_inval
                         camera = np.array([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z, 1.0])
                         expected.append((pose @ camera)[:3])
                         expected_colors.append(frame.rgb[v, u] / 255.0)
+                        expected_pixels.append(v // stride * len(range(0, k.width, stride)) + u // stride)
             np.testing.assert_allclose(points, np.array(expected), atol=1e-12)
-            np.testing.assert_array_equal(colors, np.array(expected_colors))
+            if segment is None:
+                np.testing.assert_array_equal(colors, np.array(expected_colors))
+            else:
+                np.testing.assert_array_equal(pixels, expected_pixels)
 
 
 def test_each_voxel_holds_the_mean_of_exactly_the_points_that_fell_into_it(rendered):

@@ -14,7 +14,7 @@ import numpy as np
 
 from semmap.arrays import sorted_unique, union_sorted
 from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points, rest_on_supports
-from semmap.geometry import back_project, valid_pixels
+from semmap.geometry import lift_mask
 from semmap.mapping import KEY_BITS, pack_cells
 from semmap.types import Frame
 
@@ -113,8 +113,7 @@ def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.
     """
     ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
     stride = config.stride
-    pixels = valid_pixels(frame, mask, config.max_depth, stride)
-    points, _ = back_project(frame, pose, config.max_depth, stride, pixels=pixels)
+    pixels, points = lift_mask(frame, pose, mask, config.max_depth, stride)
     slot = np.full(mask.shape, -1, np.int32)
     slot.reshape(-1)[pixels] = np.arange(len(pixels), dtype=np.int32)
     return LiftedFrame(stride, pixels, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)
