@@ -26,8 +26,8 @@ from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
-from semmap.detection.fusion import (FusedObject, labelled_instances, lift_frame, merge_overlapping, object_boxes,
-                                     unpack_cells)
+from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
+                                     object_boxes, unpack_cells)
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -242,8 +242,7 @@ class Lift2dDetector(Detector):
         ``floor_z`` is the floor the boxes may rest on (``object_boxes``); None rests them on each other only.
         """
         self._objects = merge_overlapping(self._objects, self.config.associate_iou)
-        cells = [unpack_cells(o.coarse) for o in self._objects]
-        self._bounds = np.array([np.concatenate([c.min(0), c.max(0)]) for c in cells], np.int64).reshape(-1, 6)
+        self._bounds = np.array([np.concatenate(coarse_box(o)) for o in self._objects], np.int64).reshape(-1, 6)
         return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
