@@ -155,7 +155,7 @@ def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[Fu
     """
     objects = sorted(objects, key=lambda o: -len(o.coarse))
     # only objects whose coarse bounding boxes meet can share a voxel: the box test skips most pairs
-    boxes = [coarse_box(o) for o in objects]
+    boxes = [coarse_box(o.coarse) for o in objects]
     alive = [True] * len(objects)
     merged = True
     while merged:
@@ -177,9 +177,9 @@ def merge_overlapping(objects: list[FusedObject], min_overlap: float) -> list[Fu
     return [o for o, keep in zip(objects, alive) if keep]
 
 
-def coarse_box(obj: FusedObject) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The lowest and highest corner of an object's coarse cells (empty objects get an empty box)."""
-    if not len(obj.coarse):
+def coarse_box(coarse: np.ndarray) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The lowest and highest corner of the cells of packed coarse keys (no keys: an empty box)."""
+    if not len(coarse):
         return (1 << KEY_BITS,) * 3, (-(1 << KEY_BITS),) * 3
-    cells = unpack_cells(obj.coarse)
+    cells = unpack_cells(coarse)
     return tuple(cells.min(0).tolist()), tuple(cells.max(0).tolist())

@@ -27,7 +27,7 @@ from scipy import ndimage
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
 from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
-                                     object_boxes, unpack_cells)
+                                     object_boxes)
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -217,8 +217,7 @@ class Lift2dDetector(Detector):
             fine, coarse = lifted.keys(mask, r, c)
             if not len(fine):
                 continue
-            cells = unpack_cells(coarse)
-            lo, hi = cells.min(0), cells.max(0)
+            lo, hi = map(np.array, coarse_box(coarse))
             # only objects whose coarse bounding box meets the segment's can share a voxel with it
             near = np.flatnonzero(np.all(self._bounds[:, :3] <= hi, 1) & np.all(self._bounds[:, 3:] >= lo, 1))
             best, best_overlap = None, self.config.associate_iou
@@ -242,7 +241,7 @@ class Lift2dDetector(Detector):
         ``floor_z`` is the floor the boxes may rest on (``object_boxes``); None rests them on each other only.
         """
         self._objects = merge_overlapping(self._objects, self.config.associate_iou)
-        self._bounds = np.array([np.concatenate(coarse_box(o)) for o in self._objects], np.int64).reshape(-1, 6)
+        self._bounds = np.array([np.concatenate(coarse_box(o.coarse)) for o in self._objects], np.int64).reshape(-1, 6)
         return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
