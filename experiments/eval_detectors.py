@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from semmap.app import launch
-from semmap.evaluation.omq import box_overlaps
+from semmap.evaluation.omq import box_overlaps, loss_breakdown
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
 from semmap.sources.tum import load_cabinet_cuboid
@@ -78,6 +78,33 @@ def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFra
         row["target_omq"] = TARGETS.get(detector)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: The loss breakdown's columns averaged over a family's scenes (as OMQ is), and those summed.
+BREAKDOWN_MEANS = ["omq", "found", "recall", "avg_spatial", "avg_label", "avg_pairwise", "omq_true_labels",
+                   "omq_true_boxes", "omq_no_fp"]
+BREAKDOWN_SUMS = ["n_gt", "tp", "fn", "fp"]
+
+
+def breakdown(root: Path, registration: str | None = None) -> pd.DataFrame:
+    """Where each detector loses OMQ (``semmap.evaluation.omq.loss_breakdown`` of every ok job's
+    ``per_object.csv``), per registration, detector and scene family: the per-scene numbers averaged, the
+    counts summed."""
+    runs = collect_runs(root)
+    rows = []
+    for _, run in runs[runs["status"] == "ok"].iterrows():
+        per_object = root / run["job"] / "per_object.csv"
+        if not per_object.exists():
+            continue
+        for _, env in loss_breakdown(pd.read_csv(per_object)).iterrows():
+            rows.append({"registration": registration or run["registration"], "detector": run["detector"],
+                         "family": str(run["scene"]).split("_")[0], **env[BREAKDOWN_MEANS + BREAKDOWN_SUMS]})
+    if not rows:
+        return pd.DataFrame()
+    df = pd.DataFrame(rows)
+    keys = ["registration", "detector", "family"]
+    table = df.groupby(keys, sort=True)[BREAKDOWN_MEANS].mean().join(df.groupby(keys)[BREAKDOWN_SUMS].sum())
+    return table.reset_index().sort_values(["registration", "family", "omq"], ascending=[True, False, False])
 
 
 def tum_iou(out: Path, detectors: list[str]) -> pd.DataFrame:
@@ -157,6 +184,15 @@ def main(argv: list[str] | None = None) -> int:
     if len(table):
         text.append(f"Detection time target: at most {MAX_SECONDS} s per map; "
                     f"max measured {np.nanmax(table['detect_s_max'].astype(float)):.2f} s.")
+    losses = [breakdown(out / name, relabel) for name, relabel in
+              (("gt", None), ("fgr_icp", None), ("fgr_icp_replayed", "fgr_icp")) if (out / name).exists()]
+    losses = [part for part in losses if len(part)]
+    if losses:
+        text += ["", "## Where OMQ is lost (per-scene means; counts summed)", "",
+                 "OMQ = found x avg_pairwise. found = TP / (TP + FN + FP cost), the OMQ if every match were "
+                 "perfect. The omq_true_* columns keep the assignment and make one thing perfect: every match's "
+                 "label (probability 1), every match's box (IoU 1), or the false positives (free).", "",
+                 markdown(pd.concat(losses, ignore_index=True))]
     tum = None if args.table_only else tum_iou(out, [d for d in args.detectors if d in TUM])
     if tum is not None and len(tum):
         text += ["", "## Real TUM cabinet (ground-truth poses): best box IoU with the measured cuboid", "",

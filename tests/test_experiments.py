@@ -3,7 +3,9 @@ does too (a typo in a swept key or option fails here, not an hour into a sweep).
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
+import json
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -61,3 +63,39 @@ def test_the_ladder_adds_one_fix_at_a_time():
     assert icp.registration.method == "fgr_icp" and icp.detector == anchored.detector
     assert all_classes.detector.classes == [] and all_classes.registration == icp.registration
     assert calibrated.detector.labels == "calibrated" and calibrated.registration == icp.registration
+
+
+def _script(name: str):
+    """An ``experiments/`` script as a module (experiments/ is not a package)."""
+    path = config_dir().parent / "experiments" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"experiments_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_path):
+    from conftest import gt_doc, one_hot, results_doc
+    from semmap.evaluation.omq import loss_breakdown, score_map
+    from semmap.io.benchbot import parse_ground_truth, parse_results
+
+    chair = {"class": "chair", "centroid": [0, 0, 0.5], "extent": [1.0, 1.0, 1.0], "isgroup": False}
+    cup = {"class": "cup", "centroid": [3, 0, 0.05], "extent": [0.1, 0.1, 0.1], "isgroup": False}
+    found = {"label_probs": one_hot("chair", 0.5), "centroid": [0.2, 0, 0.5], "extent": [1, 1, 1]}
+    maps = {"miniroom_1": [found], "miniroom_2": [found | {"label_probs": one_hot("chair", 0.9)}],
+            "house_1": []}
+    expected = {}
+    for scene, proposals in maps.items():
+        job = tmp_path / f"scene={scene}"
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "overrides.yaml").write_text(
+            f"- scene={scene}\n- detector=bev\n- registration=gt\n")
+        (job / "metrics.json").write_text(json.dumps({"status": "ok", "omq": 0.0}))
+        s = score_map(parse_ground_truth(gt_doc([chair, cup])), parse_results(results_doc(proposals)).object_map)
+        s.per_object.to_csv(job / "per_object.csv", index=False)
+        expected[scene] = loss_breakdown(s.per_object).iloc[0]
+    table = _script("eval_detectors").breakdown(tmp_path).set_index("family")
+    mini = table.loc["miniroom"]
+    assert mini["omq"] == pytest.approx((expected["miniroom_1"]["omq"] + expected["miniroom_2"]["omq"]) / 2)
+    assert mini["avg_label"] == pytest.approx(0.7, abs=1e-6) and (mini["tp"], mini["fn"], mini["n_gt"]) == (2, 2, 4)
+    assert table.loc["house", "omq"] == 0.0 and table.loc["house", "fn"] == 2

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from conftest import gt_doc, one_hot, results_doc
 from semmap.errors import InputError
-from semmap.evaluation.omq import ClassVocabulary, box_overlaps, sanitise_label_probs, score_map
-from semmap.io.benchbot import parse_ground_truth, parse_results
+from semmap.evaluation.omq import ClassVocabulary, box_overlaps, loss_breakdown, sanitise_label_probs, score_map
+from semmap.io.benchbot import DEFAULT_CLASS_LIST, parse_ground_truth, parse_results
 from semmap.types import ObjectMap
 
 BOOKS = {"class": "book", "centroid": [0, 0, 0.5], "extent": [1, 0.3, 0.3]}
@@ -79,6 +80,50 @@ def test_per_class_table_decomposes_the_map_omq():
     assert pc["sum_pairwise"].sum() == pytest.approx(s.omq * (s.tp + s.fn + s.fp_cost))
     assert (pc["tp"] + pc["fn"]).sum() + pc["fp_cost"].sum() == pytest.approx(s.tp + s.fn + s.fp_cost)
     assert pc["fp"].sum() == s.fp and pc["n_gt"].sum() == 2
+
+
+LOSS_GT = [CHAIR, {"class": "table", "centroid": [0, 4, 0.4], "extent": [1.2, 0.8, 0.8], "isgroup": False},
+           {"class": "cup", "centroid": [6, 0, 0.05], "extent": [0.1, 0.1, 0.1], "isgroup": False}]
+
+
+def loss_proposals(boxes=None, labels=None, with_fp=True) -> dict:
+    """Chair and table found with shifted boxes and soft labels, the cup missed, a stray false positive."""
+    boxes = boxes or [([3.2, 0.1, 0.5], [1.0, 0.9, 1.1]), ([0.1, 4, 0.4], [1.0, 0.8, 0.7])]
+    if labels is None:
+        labels = [one_hot("chair", 0.6), one_hot("table", 0.5)]
+        labels[1][DEFAULT_CLASS_LIST.index("couch")] = 0.3
+    objects = [{"label_probs": p, "centroid": c, "extent": e} for (c, e), p in zip(boxes, labels)]
+    if with_fp:
+        objects.append({"label_probs": one_hot("bed", 0.7), "centroid": [-5, -5, 0.5], "extent": [2, 1, 0.5]})
+    return results_doc(objects, env=("testroom", 1))
+
+
+def test_loss_breakdown_factors_omq_and_each_what_if_is_the_rescored_edited_map():
+    s = score(LOSS_GT, loss_proposals())
+    row = loss_breakdown(s.per_object).iloc[0]
+    assert (row["tp"], row["fn"], row["fp"], row["n_gt"]) == (2, 1, 1, 3)
+    assert row["omq"] == pytest.approx(s.omq, abs=1e-6)
+    assert row["found"] * row["avg_pairwise"] == pytest.approx(s.omq, abs=1e-6)
+    assert row["recall"] == pytest.approx(2 / 3) and row["found"] == pytest.approx(2 / (3 + 0.7))
+    assert row["avg_label"] == pytest.approx(s.avg_label, abs=1e-6)
+    assert row["avg_spatial"] == pytest.approx(s.avg_spatial, abs=1e-6)
+    # Each what-if equals the OMQ of the map with that one thing made perfect (the assignment cannot change).
+    true_labels = score(LOSS_GT, loss_proposals(labels=[one_hot("chair"), one_hot("table")]))
+    true_boxes = score(LOSS_GT, loss_proposals(boxes=[(o["centroid"], o["extent"]) for o in LOSS_GT[:2]]))
+    no_fp = score(LOSS_GT, loss_proposals(with_fp=False))
+    assert row["omq_true_labels"] == pytest.approx(true_labels.omq, abs=1e-6)
+    assert row["omq_true_boxes"] == pytest.approx(true_boxes.omq, abs=1e-6)
+    assert row["omq_no_fp"] == pytest.approx(no_fp.omq, abs=1e-6)
+    assert s.omq < min(row["omq_true_labels"], row["omq_true_boxes"], row["omq_no_fp"])
+
+
+def test_loss_breakdown_has_a_row_per_environment_and_zeros_for_an_empty_map():
+    found = score(LOSS_GT, loss_proposals()).per_object
+    empty = score([CHAIR], results_doc([], env=("miniroom", 1))).per_object
+    empty["environment"] = "other:1"
+    out = loss_breakdown(pd.concat([found, empty], ignore_index=True)).set_index("environment")
+    assert len(out) == 2 and out.loc["other:1", ["omq", "found", "avg_pairwise"]].tolist() == [0.0, 0.0, 0.0]
+    assert loss_breakdown(found.iloc[:0]).empty
 
 
 def test_per_object_table_has_a_row_per_gt_and_per_unmatched_proposal():

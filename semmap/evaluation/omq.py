@@ -288,6 +288,46 @@ def per_class_table(per_object: pd.DataFrame) -> pd.DataFrame:
     return out[cols]
 
 
+def loss_breakdown(per_object: pd.DataFrame) -> pd.DataFrame:
+    """Where each environment's OMQ is lost: finding objects, placing their boxes, or naming them.
+
+    OMQ factors exactly as ``found * avg_pairwise``, where ``found = TP / (TP + FN + FP cost)`` is the OMQ
+    every match would give at quality 1 (the ceiling that recall and false positives leave) and
+    ``avg_pairwise`` the matches' mean ``sqrt(IoU * label)``. Three what-ifs keep the assignment as it is and
+    make one thing perfect: ``omq_true_labels`` (every match's label probability 1), ``omq_true_boxes`` (every
+    match's IoU 1) and ``omq_no_fp`` (false positives free). They attribute the loss; they are not what a
+    better detector would score, since its assignment could change.
+    """
+    cols = ["environment", "n_gt", "tp", "fn", "fp", "fp_cost", "recall", "found", "avg_spatial", "avg_label",
+            "avg_pairwise", "omq", "omq_true_labels", "omq_true_boxes", "omq_no_fp"]
+    if per_object.empty:
+        return pd.DataFrame(columns=cols)
+    tp = per_object["status"] == "TP"
+    df = pd.DataFrame({
+        "environment": per_object["environment"], "n_gt": per_object["kind"] == "gt", "tp": tp,
+        "fn": per_object["status"] == "FN", "fp": per_object["status"] == "FP", "fp_cost": per_object["fp_cost"],
+        "q": per_object["pairwise"].where(tp, 0.0), "iou": per_object["iou"].where(tp, 0.0),
+        "label": per_object["label"].where(tp, 0.0),
+        "q_true_labels": np.sqrt(per_object["iou"].where(tp, 0.0)),
+        "q_true_boxes": np.sqrt(per_object["label"].where(tp, 0.0)),
+    })
+    out = df.groupby("environment", sort=True).sum().reset_index()
+    out[["n_gt", "tp", "fn", "fp"]] = out[["n_gt", "tp", "fn", "fp"]].astype(int)
+    denom = (out["tp"] + out["fn"] + out["fp_cost"]).where(lambda d: d > 0)
+    n_tp = out["tp"].where(out["tp"] > 0)
+    out["recall"] = (out["tp"] / out["n_gt"].where(out["n_gt"] > 0)).fillna(0.0)
+    out["found"] = (out["tp"] / denom).fillna(0.0)
+    out["avg_spatial"] = (out["iou"] / n_tp).fillna(0.0)
+    out["avg_label"] = (out["label"] / n_tp).fillna(0.0)
+    out["avg_pairwise"] = (out["q"] / n_tp).fillna(0.0)
+    out["omq"] = (out["q"] / denom).fillna(0.0)
+    out["omq_true_labels"] = (out["q_true_labels"] / denom).fillna(0.0)
+    out["omq_true_boxes"] = (out["q_true_boxes"] / denom).fillna(0.0)
+    no_fp = (out["tp"] + out["fn"]).where(lambda d: d > 0)
+    out["omq_no_fp"] = (out["q"] / no_fp).fillna(0.0)
+    return out[cols]
+
+
 def evaluate(results: ResultsFile, ground_truths: list[GroundTruthMap]) -> Scores:
     """The official ``evaluate`` for one results file: its map scored against the first ground truth.
 
