@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import traceback
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -96,11 +97,13 @@ class SweepProgress(Callback):
 
     The launchers run jobs in other processes (semmap's `processes` launcher, Ray tasks), so progress is counted from the
     sweep directory itself: the number of jobs (from the sweep's overrides, as Hydra's basic sweeper splits
-    them) is written there when the sweep starts, and a job is done once its folder holds ``metrics.json``
-    or ``failure.json``.
+    them) and a fresh id are written there when the sweep starts, and each job, as it ends, leaves a record
+    under ``RECORDS/<id>/`` saying whether its folder holds ``metrics.json`` (ok) or ``failure.json``
+    (failed). Only this sweep's records count: the jobs of an earlier sweep into the same directory do not.
     """
 
     TOTAL = ".semmap_sweep.json"
+    RECORDS = ".semmap_progress"
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -115,25 +118,38 @@ class SweepProgress(Callback):
             total = None
         sweep = Path(config.hydra.sweep.dir)
         sweep.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(sweep / self.TOTAL, json.dumps({"jobs": total}))
+        atomic_write_text(sweep / self.TOTAL, json.dumps({"jobs": total, "id": uuid.uuid4().hex}))
         log.info("sweep of %s jobs into %s", total if total is not None else "?", sweep)
 
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
         if HydraConfig.get().mode != RunMode.MULTIRUN:
             return
-        log.info("sweep progress: %s", self._progress(Path(config.hydra.sweep.dir)))
+        sweep, job = Path(config.hydra.sweep.dir), Path(HydraConfig.get().runtime.output_dir)
+        sweep_id = self._total(sweep).get("id")
+        if sweep_id:
+            metrics = job / str(OmegaConf.select(config, "output.metrics", default="metrics.json"))
+            status = "failed" if (job / FAILURE).exists() else "ok" if metrics.exists() else "incomplete"
+            name = hashlib.sha1(str(job.resolve()).encode()).hexdigest()[:16]
+            atomic_write_text(sweep / self.RECORDS / sweep_id / name, status)
+        log.info("sweep progress: %s", self._progress(sweep))
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep = Path(config.hydra.sweep.dir)
         log.info("sweep finished: %s; collect it with: semmap table %s", self._progress(sweep), sweep)
 
-    def _progress(self, sweep: Path) -> str:
+    def _total(self, sweep: Path) -> dict:
         try:
-            total = json.loads((sweep / self.TOTAL).read_text()).get("jobs")
+            doc = json.loads((sweep / self.TOTAL).read_text())
         except (OSError, ValueError):
-            total = None
-        ok = sum(1 for _ in sweep.glob("*/metrics.json"))
-        failed = sum(1 for p in sweep.glob("*/failure.json") if not (p.parent / "metrics.json").exists())
+            return {}
+        return doc if isinstance(doc, dict) else {}
+
+    def _progress(self, sweep: Path) -> str:
+        doc = self._total(sweep)
+        total, sweep_id = doc.get("jobs"), doc.get("id")
+        records = sorted((sweep / self.RECORDS / sweep_id).glob("*")) if sweep_id else []
+        statuses = [p.read_text().strip() for p in records if not p.name.startswith(".")]
+        ok, failed = statuses.count("ok"), statuses.count("failed")
         return f"{ok + failed} of {total if total is not None else '?'} jobs done ({ok} ok, {failed} failed)"
 
 

@@ -158,3 +158,8 @@ def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_fi
     assert done.stat().st_mtime_ns == stamp
     assert "skipping it" in (done.parent / "app.log").read_text()
     assert collect_runs(sweep).set_index("detector").loc["lift2d", "status"] == "failed"
+    # A smaller sweep into the same folder counts its own job, not the earlier sweeps' folders.
+    third = subprocess.run([a for a in args if not a.startswith("detector=")] + ["detector=none"],
+                           capture_output=True, text=True, timeout=600)
+    assert third.returncode == 0, third.stderr
+    assert "sweep finished: 1 of 1 jobs done (1 ok, 0 failed)" in third.stdout + third.stderr
