@@ -17,7 +17,7 @@ from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene, render_job, render_random_scenes
 from semmap.sources.synthetic.paths import FloorView, FreeSpace, PathConfig, base_from_pose
-from semmap.sources.synthetic.random_scene import random_ground_truth
+from semmap.sources.synthetic.random_scene import FURNITURE, random_ground_truth
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.sources.synthetic.scene import (
     KIND_CLUTTER, KIND_OBJECT, KIND_SUPPORT, WALL_MOUNTABLE, build_scene, floating_objects,
@@ -361,6 +361,22 @@ def test_random_rooms_draw_the_low_and_raised_objects_benchbot_has():
     for cls in ("tv", "potted plant"):
         assert some(cls, lambda z0, h: z0 > 0.3) and some(cls, lambda z0, h: z0 == 0.0)
     assert some("sink", lambda z0, h: z0 > 0.7 and h < 0.3) and some("sink", lambda z0, h: z0 == 0.0)
+
+
+def test_random_rooms_push_chairs_in_at_tables_and_keep_other_furniture_apart():
+    """BenchBot's dining chairs stand partly under their tables (15 of its 57 chairs overlap a table's
+    footprint); the random layouts draw that, and no other two pieces of floor furniture overlap."""
+    tucked, other = 0, []
+    for room in (random_ground_truth(s) for s in range(60)):
+        lo, hi = room.centroids - room.extents / 2, room.centroids + room.extents / 2
+        floor = [i for i, c in enumerate(room.classes) if c in FURNITURE and lo[i, 2] == 0.0]
+        for a, i in enumerate(floor):
+            for j in floor[a + 1:]:
+                if np.all(np.minimum(hi[i], hi[j]) > np.maximum(lo[i], lo[j])):
+                    pair = {room.classes[i], room.classes[j]}
+                    tucked += pair == {"chair", "table"}
+                    other += [] if pair == {"chair", "table"} else [(room.environment.key, *sorted(pair))]
+    assert tucked >= 20 and other == []
 
 
 def test_random_room_renders_like_a_twin(tmp_path):

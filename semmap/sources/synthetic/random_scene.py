@@ -6,7 +6,9 @@ against the walls or in the room (TVs and small plants also on tops, basin sinks
 objects stand on furniture tops or on the floor; objects placed above the floor with nothing below get
 supports from the scene dresser, as in the twins. Version 2 (2026-12-14) widened the sizes and placements to
 cover the per-class statistics of BenchBot's ground truths (low chairs, stools, coffee tables and toilet bowls;
-TVs, plants and basins above the floor), which version 1 never drew; no twin layout is reused.
+TVs, plants and basins above the floor), which version 1 never drew. Version 3 (2026-12-15) pushes chairs in
+at tables, their boxes overlapping the table's footprint: 15 of the 57 chairs in BenchBot's ground truths do,
+and version 2 kept every piece of furniture apart. No twin layout is reused.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "ba
 #: Furniture classes that may stand on a top instead of the floor (BenchBot's TVs and most of its plants do).
 RAISED = ("tv", "potted plant")
 #: Bumped whenever the layouts a seed gives change, so caches of rendered rooms are keyed by it.
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,11 @@ class RandomRoomConfig:
     floating_share: float = 0.3
     #: Share of TVs and potted plants under 0.8 m that stand on a table top or at counter height, not the floor.
     raised_share: float = 0.5
+    #: Share of tables that get chairs pushed in at their sides (up to ``max_tucked`` of them), each reaching
+    #: ``tuck_depth`` of its own depth under the table's footprint, as BenchBot's dining chairs do.
+    tucked_share: float = 0.6
+    max_tucked: int = 4
+    tuck_depth: tuple[float, float] = (0.1, 0.5)
 
 
 def _free(box_lo, box_hi, placed, pad) -> bool:
@@ -80,6 +87,31 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
                 return True
         return False
 
+    def tuck_chairs(table):
+        """Chairs pushed in at random sides of ``table`` (its entry in ``placed``): each overlaps the table's
+        footprint by a share of its depth, free of everything else placed."""
+        t_lo, t_hi = table
+        for _ in range(int(rng.integers(1, config.max_tucked + 1))):
+            ext = typical_extent("chair", rng)
+            axis, side = int(rng.integers(2)), int(rng.integers(2))   # the table side the chair faces
+            depth = ext[axis] * rng.uniform(*config.tuck_depth)
+            lo_c, hi_c = np.empty(3), np.empty(3)
+            edge = t_hi[axis] if side else t_lo[axis]
+            lo_c[axis] = edge - depth if side else edge - ext[axis] + depth
+            other = 1 - axis
+            if t_hi[other] - t_lo[other] < ext[other]:
+                continue
+            lo_c[other] = rng.uniform(t_lo[other], t_hi[other] - ext[other])
+            lo_c[2] = 0.0
+            hi_c = lo_c + ext
+            if np.any(lo_c[:2] < lo + 0.05) or np.any(hi_c[:2] > hi - 0.05):
+                continue
+            if _free(lo_c, hi_c, [b for b in placed if b is not table] + [keep], 0.05):
+                placed.append((lo_c, hi_c))
+                classes.append("chair")
+                centroids.append((lo_c + hi_c) / 2)
+                extents.append(ext)
+
     def along_wall(cls, ext, z0):
         """Place within 0.6 m of a random wall at height ``z0`` (the dresser adds a support if nothing is below)."""
         wall = int(rng.integers(4))
@@ -101,8 +133,8 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             raised.append((cls, ext))
         elif cls == "sink" and ext[2] < 0.5:      # a basin sits in a counter
             along_wall(cls, ext, float(rng.uniform(0.75, 0.92)))
-        else:
-            place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
+        elif place(cls, ext, 0.0, lo + 0.05, hi - 0.05) and cls == "table" and rng.random() < config.tucked_share:
+            tuck_chairs(placed[-1])
     tops = [(c, e) for c, e, k in zip(centroids, extents, classes) if k in ("table", "sink") and e[2] < 1.2]
     smalls = [(str(c), None) for c in rng.choice(SMALL, int(rng.integers(config.min_small, config.max_small + 1)))]
     for cls, ext in raised + smalls:
