@@ -16,10 +16,14 @@ heatmaps plus L1 on the box regression (``semmap.detection.bev.encode_targets``)
 OMQ's assignment sees it (the class of its GT object, or background), and the peak threshold with the best
 mean validation OMQ is kept. The held-out rooms are then scored with OMQ as ``detect`` runs (point budget
 500,000, calibrated labels), and the weights, a note (``.md``) and the training log are written beside each
-other (default ``semmap/data/weights/bev.pt``).
+other (default ``semmap/data/weights/bev.pt``). With ``--flips`` (the default) the calibration, the threshold and
+the held-out scores are those of inference averaged over the grid's four flips (``BevModel.flips``, stored
+with the weights). ``--recalibrate`` trains nothing: it redoes that last part for the weights at ``--out``
+and appends to their note; ``--init`` starts the network from other weights (a longer schedule in two runs).
 
     python experiments/train_detector.py                          # the bundled weights (about 1 h)
     python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
+    python experiments/train_detector.py --recalibrate            # flips, calibration and threshold again
 """
 
 from __future__ import annotations
@@ -237,19 +241,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--keep-min", type=float, default=0.3, help="smallest share of points kept per step")
     parser.add_argument("--eval-every", type=int, default=10, help="epochs between validation OMQs")
     parser.add_argument("--train-seed", type=int, default=0)
+    parser.add_argument("--flips", action=argparse.BooleanOptionalAction, default=True,
+                        help="average the network over the grid's four flips at inference (calibrated that way)")
+    parser.add_argument("--init", type=Path, default=None, help="start from these weights instead of at random")
+    parser.add_argument("--recalibrate", action="store_true",
+                        help="no training: redo flips, calibration, threshold and evaluation of the weights at --out")
     parser.add_argument("--no-progress", action="store_true")
-    args, command, log_path, rng = start_run(parser, argv, "train_detector.py")
+    args, command, log_path, rng = start_run(parser, argv, "train_detector.py", append_log="recalibrate")
 
     start = time.perf_counter()
+    splits = (("val", args.val_seeds), ("held", args.held_seeds)) + ((("train", args.train_seeds),)
+                                                                      if not args.recalibrate else ())
     rooms = {name: [load_room(s, args) for s in tqdm(seeds, desc=f"{name} rooms", disable=args.no_progress)]
-             for name, seeds in (("train", args.train_seeds), ("val", args.val_seeds), ("held", args.held_seeds))}
+             for name, seeds in splits}
+    if args.recalibrate:
+        model = BevModel.load(args.out)
+        model.flips = args.flips
+        post = finish(model, rooms)
+        log.info("summary %s", json.dumps(post))
+        model.provenance = {**model.provenance, "recalibrated": command, "held_omq": post["held"]["omq"]}
+        model.save(args.out)
+        note = args.out.with_suffix(".md")
+        note.write_text(note.read_text() + f"\n## Recalibrated by `{command}`\n\n{results_text(post)}")
+        log.info("wrote %s and %s", args.out, note)
+        return 0
     t_data = time.perf_counter() - start
     train = rooms["train"]
     log.info("rooms: %s; %d seen GT objects in the training rooms (of %d); data in %.0f s",
              {k: len(v) for k, v in rooms.items()}, sum(len(r.class_ids) for r in train),
              sum(len(r.gt) for r in train), t_data)
 
-    net = BevNet()
+    net = BevModel.load(args.init).net if args.init else BevNet()
+    net.train()
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     steps = args.epochs * len(train)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, args.lr, total_steps=steps, pct_start=0.05)
@@ -276,7 +299,27 @@ def main(argv: list[str] | None = None) -> int:
                      if "val_omq_raw" in row else "", row["minutes"])
     t_train = time.perf_counter() - start
     net.eval()
+    model.flips = args.flips
+    post = finish(model, rooms)
+    summary = {"train_rooms": len(train), "val_rooms": len(rooms["val"]), "held_rooms": len(rooms["held"]),
+               "steps": steps, "data_s": round(t_data), "train_s": round(t_train),
+               "s_per_step": round(t_train / steps, 3), **post}
+    log.info("summary %s", json.dumps(summary))
+    model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
+                        "epochs": args.epochs, "held_omq": post["held"]["omq"],
+                        **({"init": str(args.init)} if args.init else {})}
+    model.save(args.out)
+    log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
+    note = args.out.with_suffix(".md")
+    note.write_text(render_note(args, command, summary, history, log_path))
+    log.info("wrote %s", note)
+    return 0
 
+
+def finish(model: BevModel, rooms: dict[str, list[Room]]) -> dict:
+    """Fit the calibration on the validation rooms' detections (as ``model.predict`` gives them, flips
+    included), pick the peak threshold by validation OMQ, and score the held-out rooms with calibrated and
+    with raw labels; the model is left calibrated at that threshold."""
     dets = [room_detections(model, room, THRESHOLDS[0]) for room in rooms["val"]]
     calibration, nll_before, nll_after = fit_calibration(dets, [omq_targets(r, d) for r, d in zip(rooms["val"], dets)])
     model.calibration = calibration
@@ -288,33 +331,37 @@ def main(argv: list[str] | None = None) -> int:
         sweep[threshold] = evaluate(model, rooms["val"])["omq"]
         log.info("validation OMQ at threshold %.2f: %.4f", threshold, sweep[threshold])
     model.threshold = max(sweep, key=sweep.get)
-    held = evaluate(model, rooms["held"])
-    held_raw = evaluate(model, rooms["held"], labels="scores")
-    summary = {"train_rooms": len(train), "val_rooms": len(rooms["val"]), "held_rooms": len(rooms["held"]),
-               "steps": steps, "data_s": round(t_data), "train_s": round(t_train),
-               "s_per_step": round(t_train / steps, 3), "threshold": model.threshold,
-               "calibration": vars(calibration), "val_nll_raw": nll_before, "val_nll": nll_after,
-               "val_omq_by_threshold": sweep, "held": held, "held_raw_scores": held_raw}
-    log.info("summary %s", json.dumps(summary))
-    model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
-                        "epochs": args.epochs, "held_omq": held["omq"]}
-    model.save(args.out)
-    log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
-    note = args.out.with_suffix(".md")
-    note.write_text(render_note(args, command, summary, history, log_path))
-    log.info("wrote %s", note)
-    return 0
+    return {"flips": model.flips, "threshold": model.threshold, "calibration": vars(calibration),
+            "val_nll_raw": nll_before, "val_nll": nll_after, "val_omq_by_threshold": sweep,
+            "held": evaluate(model, rooms["held"]), "held_raw_scores": evaluate(model, rooms["held"], labels="scores")}
+
+
+def results_text(s: dict) -> str:
+    """The inference, calibration, threshold and held-out lines of a note (training or ``--recalibrate``)."""
+    cal, h, hr = s["calibration"], s["held"], s["held_raw_scores"]
+    sweep = ", ".join(f"{t}: {v:.4f}" for t, v in s["val_omq_by_threshold"].items())
+    flips = "averaged over the grid's four flips (`BevModel.flips`)" if s["flips"] else "one pass, no flips"
+    return f"""- Inference: {flips}.
+- Calibration on the validation rooms' detections (peak score >= {THRESHOLDS[0]}, labelled by OMQ's assignment):
+  a = {cal['a']:.3f}, b = {cal['b']:.3f}, T = {cal['temperature']:.3f}; NLL {s['val_nll_raw']:.3f} with the raw
+  scores -> {s['val_nll']:.3f}. Validation OMQ by peak threshold: {sweep}; kept **{s['threshold']}**.
+
+## Held-out random rooms ({len(h['omq_per_room'])}, ground-truth poses, point budget {POINT_BUDGET:,}, as `detect` runs)
+
+- calibrated labels (the default): **mean OMQ {h['omq']:.4f}**; TP {h['tp']}, FP {h['fp']}, FN {h['fn']} in all;
+  {h['s_per_map']:.2f} s per map.
+- raw scores (`detector.labels=scores`): mean OMQ {hr['omq']:.4f}; TP {hr['tp']}, FP {hr['fp']}, FN {hr['fn']}.
+- per room (calibrated): {h['omq_per_room']}
+"""
 
 
 def render_note(args, command: str, s: dict, history: list[dict], log_path: Path) -> str:
     """The ``.md`` note written beside the weights."""
     tr, va, he = args.train_seeds, args.val_seeds, args.held_seeds
-    cal = s["calibration"]
     curve = "\n".join(f"| {h['epoch']} | {h['heat']:.4f} | {h['reg']:.4f} | {h.get('val_omq_raw', '')} | "
                       f"{h['minutes']} |" for h in history if (h["epoch"] + 1) % args.eval_every == 0
                       or h["epoch"] in (0, len(history) - 1))
-    sweep = ", ".join(f"{t}: {v:.4f}" for t, v in s["val_omq_by_threshold"].items())
-    h, hr = s["held"], s["held_raw_scores"]
+    init = f"; started from the weights `{args.init}`, not at random" if args.init else ""
     return f"""# `{args.out.name}`: the `bev` detector's network
 
 Made by `{command}` (`experiments/train_detector.py`; data {s['data_s']} s, training {s['train_s']} s =
@@ -333,18 +380,8 @@ run is `{log_path.name}`.
 - Training: {args.epochs} epochs x {s['train_rooms']} rooms = {s['steps']} steps of one freshly augmented room
   (rotation by k x 90 degrees, flips, xy shift up to 1 m, z shift up to 3 cm, {args.keep_min:.0%}-100% of the
   points kept, colour gain and offset); focal loss + {args.reg_weight} x L1 regression; AdamW lr {args.lr} (one
-  cycle), weight decay {args.weight_decay}, torch and numpy seed {args.train_seed}.
-- Calibration on the validation rooms' detections (peak score >= {THRESHOLDS[0]}, labelled by OMQ's assignment):
-  a = {cal['a']:.3f}, b = {cal['b']:.3f}, T = {cal['temperature']:.3f}; NLL {s['val_nll_raw']:.3f} with the raw
-  scores -> {s['val_nll']:.3f}. Validation OMQ by peak threshold: {sweep}; kept **{s['threshold']}**.
-
-## Held-out random rooms ({s['held_rooms']}, ground-truth poses, point budget {POINT_BUDGET:,}, as `detect` runs)
-
-- calibrated labels (the default): **mean OMQ {h['omq']:.4f}**; TP {h['tp']}, FP {h['fp']}, FN {h['fn']} in all;
-  {h['s_per_map']:.2f} s per map.
-- raw scores (`detector.labels=scores`): mean OMQ {hr['omq']:.4f}; TP {hr['tp']}, FP {hr['fp']}, FN {hr['fn']}.
-- per room (calibrated): {h['omq_per_room']}
-
+  cycle), weight decay {args.weight_decay}, torch and numpy seed {args.train_seed}{init}.
+{results_text(s)}
 ## Training curve (mean losses over each epoch; validation OMQ with raw scores at peak threshold {THRESHOLDS[1]})
 
 | epoch | heatmap loss | regression loss | validation OMQ | minutes |

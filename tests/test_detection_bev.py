@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from semmap.detection import make_detector
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig
-from semmap.detection.bev import (CELL, CHANNELS, N_SLICES, BevDetector, BevModel, Grid, bundled_weights_path,
-                                  decode, encode_targets, floor_height, make_grid, nms_3d, rasterise)
+from semmap.detection.bev import (CELL, CHANNELS, FLIPS, N_SLICES, BevDetector, BevModel, Grid,
+                                  bundled_weights_path, decode, encode_targets, floor_height, make_grid, nms_3d,
+                                  rasterise, unflip)
 from semmap.evaluation.omq import box_overlaps, score_map
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
@@ -83,6 +85,42 @@ def test_encoded_boxes_decode_back_to_themselves():
     np.testing.assert_allclose(det.centroids[order], centroids, atol=1e-6)
     np.testing.assert_allclose(det.extents[order], extents, atol=1e-6)
     assert det.class_logits[order].argmax(1).tolist() == [3, 17]
+
+
+@pytest.mark.parametrize("dims", FLIPS[1:])
+def test_targets_of_mirrored_boxes_unflip_onto_the_targets_of_the_boxes(dims):
+    """What ``predict`` does to a mirrored grid's outputs: the heatmaps and box regressions of boxes mirrored
+    about the grid's centre, mapped back by ``unflip``, are those of the boxes themselves."""
+    grid = Grid(np.array([-1.0, -2.0]), 0.05, (64, 96))
+    centroids = np.array([[0.33, 0.71, 0.5], [1.02, -0.43, 0.8], [-0.52, 1.93, 0.3]])  # off the cell edges
+    extents = np.array([[0.5, 0.4, 0.9], [0.08, 0.07, 0.1], [0.3, 0.9, 0.6]])
+    centre = grid.origin + np.array(grid.shape) * CELL / 2
+    mirrored = centroids.copy()
+    for dim in dims:
+        axis = dim - 2
+        mirrored[:, axis] = 2 * centre[axis] - mirrored[:, axis]
+    classes = np.array([3, 17, 8])
+    heat, reg, mask = (torch.from_numpy(a)[None] for a in encode_targets(grid, centroids, extents, classes))
+    m_heat, m_reg, m_mask = (torch.from_numpy(a)[None] for a in encode_targets(grid, mirrored, extents, classes))
+    back_heat, back_reg = unflip(m_heat, m_reg, dims)
+    np.testing.assert_allclose(back_heat.numpy(), heat.numpy(), atol=1e-6)
+    np.testing.assert_array_equal(torch.flip(m_mask, [d - 1 for d in dims]).numpy(), mask.numpy())
+    centres = (mask == 1)[:, None].expand_as(reg)
+    np.testing.assert_allclose(back_reg[centres].numpy(), reg[centres].numpy(), atol=1e-6)
+
+
+def test_flips_are_stored_with_the_weights_and_change_what_predict_returns(tmp_path):
+    points, colors, lo, hi = floor_and_box()
+    model = BevModel.load()
+    model.threshold = 0.01
+    for flips in (False, True):
+        model.flips = flips
+        model.save(tmp_path / f"flips_{flips}.pt")
+        assert BevModel.load(tmp_path / f"flips_{flips}.pt").flips is flips
+    plain = BevModel.load(tmp_path / "flips_False.pt").predict(points, colors)[0]
+    flipped = BevModel.load(tmp_path / "flips_True.pt").predict(points, colors)[0]
+    assert len(plain) and len(flipped)
+    assert not np.allclose(plain.score[0], flipped.score[0])
 
 
 def test_a_single_heatmap_peak_gives_one_box_at_its_cell_with_the_regressed_extent():

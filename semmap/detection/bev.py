@@ -1,7 +1,7 @@
 """``bev``: a learned bird's-eye-view detector, height slices and colour into a small 2D CNN (CenterPoint-style).
 
 Map-only, like ``geometric``: ``detect(world)`` reads ``WorldMap.budgeted_points()`` (averaged 2 cm voxels, at
-most ``mapping.point_budget`` of them, world frame, z up) and runs four pure steps:
+most ``mapping.point_budget`` of them, world frame, z up) and runs five steps:
 
 1. **Grid** (``make_grid``): the floor height is the ``FLOOR_PERCENTILE``-th percentile of the points' z (the
    floor is the lowest large surface); the xy extent is the 0.1..99.9th percentile of the points, widened by
@@ -18,7 +18,12 @@ most ``mapping.point_budget`` of them, world frame, z up) and runs four pure ste
    a box regression (``REGRESSION``: the centre's offset inside its output cell, the box's bottom and top
    above the floor, log extents in x and y). Boxes are axis-aligned, as the ground truths of the twins and the
    random rooms are (OMQ ignores yaw).
-4. **Decoding** (``decode``): peaks of the class-agnostic heatmap (the maximum over classes) that are the
+4. **Flips** (``BevModel.flips``, stored with the weights): the network also sees the grid mirrored in x, in
+   y and in both, and its four outputs, mirrored back, are averaged (test-time augmentation). On the 20
+   validation rooms this raised OMQ from 0.420 to 0.439 at 1.8 times the network's time; averaging over all
+   eight symmetries of the square grid gave 0.440 at 2.8 times. The calibration is fitted on what
+   ``predict`` gives, so it is refitted whenever this changes (``train_detector.py --recalibrate``).
+5. **Decoding** (``decode``): peaks of the class-agnostic heatmap (the maximum over classes) that are the
    maximum of their 3x3 neighbourhood and score at least the stored threshold, at most ``TOP_K``, then
    class-agnostic 3D non-maximum suppression at IoU ``NMS_IOU``. An object's class scores come from all 30
    heatmaps at its peak: raw scores ``s * h_k / sum(h)`` (``s`` the peak score, so they sum to ``s``; the rest
@@ -243,7 +248,7 @@ def nms_3d(centroids: np.ndarray, extents: np.ndarray, score: np.ndarray, iou: f
 
 def decode(heat_logits: np.ndarray, reg: np.ndarray, grid: Grid, threshold: float, top_k: int = TOP_K,
            nms_iou: float = NMS_IOU) -> Detections:
-    """Boxes from the network's outputs for one map (module docstring, step 4)."""
+    """Boxes from the network's outputs for one map (module docstring, step 5)."""
     heat = torch.sigmoid(torch.as_tensor(heat_logits, dtype=torch.float32))
     agnostic = heat.max(0).values
     peaks = agnostic == nn.functional.max_pool2d(agnostic[None, None], 3, 1, 1)[0, 0]
@@ -325,14 +330,35 @@ class BevNet(nn.Module):
         return self.heat(y), self.reg(y)
 
 
+#: Grid axes mirrored by each of the four flips (dims of a (B, C, X, Y) tensor).
+FLIPS: tuple[tuple[int, ...], ...] = ((), (2,), (3,), (2, 3))
+
+
+def unflip(heat: torch.Tensor, reg: torch.Tensor, dims: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The outputs of a grid mirrored along ``dims`` mapped back onto the unmirrored grid.
+
+    Mirroring output cell ``x`` to ``n - 1 - x`` turns a centre offset ``dx`` inside the cell into ``1 - dx``;
+    heights and extents do not change.
+    """
+    if not dims:
+        return heat, reg
+    heat, reg = torch.flip(heat, dims), torch.flip(reg, dims).clone()
+    for dim in dims:
+        channel = REGRESSION.index("dx" if dim == 2 else "dy")
+        reg[:, channel] = 1.0 - reg[:, channel]
+    return heat, reg
+
+
 @dataclass
 class BevModel:
-    """The network with what was stored beside it: calibration and peak threshold."""
+    """The network with what was stored beside it: calibration, peak threshold and whether ``predict``
+    averages over the grid's flips (the calibration was fitted on that)."""
 
     net: BevNet
     calibration: BevCalibration
     threshold: float
     provenance: dict
+    flips: bool = False
 
     def state(self) -> dict:
         """What ``save`` writes: float16 weights, the constants they were trained with, calibration, threshold."""
@@ -340,7 +366,7 @@ class BevModel:
         return {"weights": weights, "widths": list(self.net.widths), "channels": list(CHANNELS),
                 "classes": list(OBJECT_CLASSES), "regression": list(REGRESSION), "cell": CELL,
                 "out_stride": OUT_STRIDE, "calibration": vars(self.calibration).copy(),
-                "threshold": float(self.threshold), "provenance": dict(self.provenance)}
+                "threshold": float(self.threshold), "flips": bool(self.flips), "provenance": dict(self.provenance)}
 
     def save(self, path: str | Path) -> None:
         path = Path(path)
@@ -360,7 +386,7 @@ class BevModel:
         net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in state["weights"].items()})
         net.eval()
         return cls(net, BevCalibration(**state["calibration"]), float(state["threshold"]),
-                   dict(state.get("provenance", {})))
+                   dict(state.get("provenance", {})), bool(state.get("flips", False)))
 
     @classmethod
     def load(cls, path: str | Path = "") -> "BevModel":
@@ -373,7 +399,9 @@ class BevModel:
         grid = make_grid(points)
         x = torch.from_numpy(rasterise(points, colors, grid))[None]
         with torch.inference_mode():
-            heat, reg = self.net(x)
+            outputs = [unflip(*self.net(torch.flip(x, dims) if dims else x), dims)
+                       for dims in (FLIPS if self.flips else FLIPS[:1])]
+        heat, reg = (torch.stack(parts).mean(0) for parts in zip(*outputs))
         return decode(heat[0].numpy(), reg[0].numpy(), grid, self.threshold), grid
 
 
