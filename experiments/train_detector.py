@@ -16,14 +16,15 @@ heatmaps plus L1 on the box regression (``semmap.detection.bev.encode_targets``)
 OMQ's assignment sees it (the class of its GT object, or background), and the peak threshold with the best
 mean validation OMQ is kept. The held-out rooms are then scored with OMQ as ``detect`` runs (point budget
 500,000, calibrated labels), and the weights, a note (``.md``) and the training log are written beside each
-other (default ``semmap/data/weights/bev.pt``). With ``--flips`` (the default) the calibration, the threshold and
-the held-out scores are those of inference averaged over the grid's four flips (``BevModel.flips``, stored
-with the weights). ``--recalibrate`` trains nothing: it redoes that last part for the weights at ``--out``
-and appends to their note; ``--init`` starts the network from other weights (a longer schedule in two runs).
+other (default ``semmap/data/weights/bev.pt``). With ``--flips`` the calibration, the threshold and the
+held-out scores are those of inference averaged over the grid's four flips (``BevModel.flips``, stored with
+the weights; off by default, as in the bundled weights). ``--recalibrate`` trains nothing: it redoes that last
+part for the weights at ``--out`` and appends to their note; ``--init`` starts the network from other weights
+(a longer schedule in two runs).
 
     python experiments/train_detector.py                          # the bundled weights (about 1 h)
     python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
-    python experiments/train_detector.py --recalibrate            # flips, calibration and threshold again
+    python experiments/train_detector.py --recalibrate [--flips]  # calibration and threshold again
 """
 
 from __future__ import annotations
@@ -241,8 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--keep-min", type=float, default=0.3, help="smallest share of points kept per step")
     parser.add_argument("--eval-every", type=int, default=10, help="epochs between validation OMQs")
     parser.add_argument("--train-seed", type=int, default=0)
-    parser.add_argument("--flips", action=argparse.BooleanOptionalAction, default=True,
-                        help="average the network over the grid's four flips at inference (calibrated that way)")
+    parser.add_argument("--flips", action=argparse.BooleanOptionalAction, default=False,
+                        help="average the network over the grid's four flips at inference (calibrated that way; "
+                             "off by default: up to 4x the time for +0.01 on the twins)")
     parser.add_argument("--init", type=Path, default=None, help="start from these weights instead of at random")
     parser.add_argument("--recalibrate", action="store_true",
                         help="no training: redo flips, calibration, threshold and evaluation of the weights at --out")
@@ -259,11 +261,7 @@ def main(argv: list[str] | None = None) -> int:
         model.flips = args.flips
         post = finish(model, rooms)
         log.info("summary %s", json.dumps(post))
-        model.provenance = {**model.provenance, "recalibrated": command, "held_omq": post["held"]["omq"]}
-        model.save(args.out)
-        note = args.out.with_suffix(".md")
-        note.write_text(note.read_text() + f"\n## Recalibrated by `{command}`\n\n{results_text(post)}")
-        log.info("wrote %s and %s", args.out, note)
+        save_recalibrated(model, args.out, command, post["held"]["omq"], results_text(post))
         return 0
     t_data = time.perf_counter() - start
     train = rooms["train"]
@@ -308,12 +306,24 @@ def main(argv: list[str] | None = None) -> int:
     model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
                         "epochs": args.epochs, "held_omq": post["held"]["omq"],
                         **({"init": str(args.init)} if args.init else {})}
-    model.save(args.out)
-    log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
-    note = args.out.with_suffix(".md")
-    note.write_text(render_note(args, command, summary, history, log_path))
-    log.info("wrote %s", note)
+    save_trained(model, args.out, render_note(args, command, summary, history, log_path))
     return 0
+
+
+def save_trained(model, out: Path, note: str) -> None:
+    """Write a learned detector's weights to ``out`` and its note beside them (``out`` with ``.md``)."""
+    model.save(out)
+    log.info("wrote %s (%d bytes)", out, out.stat().st_size)
+    out.with_suffix(".md").write_text(note)
+    log.info("wrote %s", out.with_suffix(".md"))
+
+
+def save_recalibrated(model, out: Path, command: str, held_omq: float, results: str) -> None:
+    """Write recalibrated weights to ``out`` and append a section with ``results`` to their note."""
+    model.provenance = {**model.provenance, "recalibrated": command, "held_omq": held_omq}
+    note = out.with_suffix(".md")
+    before = note.read_text() if note.exists() else ""
+    save_trained(model, out, before + f"\n## Recalibrated by `{command}`\n\n{results}")
 
 
 def finish(model: BevModel, rooms: dict[str, list[Room]]) -> dict:

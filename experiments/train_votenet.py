@@ -67,7 +67,7 @@ from semmap.sources.spec import SceneSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train_detector import (POINT_BUDGET, Room, add_room_arguments, augment, budgeted, evaluate,  # noqa: E402
-                            fit_calibration, load_room, omq_of, start_run)
+                            fit_calibration, load_room, omq_of, save_recalibrated, save_trained, start_run)
 from train_geometric import HALF_SENSOR  # noqa: E402
 
 log = logging.getLogger("train_votenet")
@@ -254,14 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         model = VoteNetModel.load(args.out)
         post = finish(model, rooms, args)
         log.info("summary %s", json.dumps(post))
-        model.provenance = {**model.provenance, "recalibrated": command, "held_omq": post["held"]["omq"]}
-        model.save(args.out)
-        note = args.out.with_suffix(".md")
-        note.write_text(note.read_text() + f"""
-## Recalibrated by `{command}`
-
-{labels_and_results(post)}""")
-        log.info("wrote %s and %s", args.out, note)
+        save_recalibrated(model, args.out, command, post["held"]["omq"], labels_and_results(post))
         return 0
     train = [without_structure(room) for room in tqdm(rooms["train"], desc="structure", disable=args.no_progress)]
     t_data = time.perf_counter() - start
@@ -317,11 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     log.info("summary %s", json.dumps(summary))
     model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
                         "steps": steps, "held_omq": post["held"]["omq"]}
-    model.save(args.out)
-    log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
-    note = args.out.with_suffix(".md")
-    note.write_text(render_note(args, command, summary, history, log_path))
-    log.info("wrote %s", note)
+    save_trained(model, args.out, render_note(args, command, summary, history, log_path))
     return 0
 
 

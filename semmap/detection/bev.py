@@ -18,11 +18,13 @@ most ``mapping.point_budget`` of them, world frame, z up) and runs five steps:
    a box regression (``REGRESSION``: the centre's offset inside its output cell, the box's bottom and top
    above the floor, log extents in x and y). Boxes are axis-aligned, as the ground truths of the twins and the
    random rooms are (OMQ ignores yaw).
-4. **Flips** (``BevModel.flips``, stored with the weights): the network also sees the grid mirrored in x, in
-   y and in both, and its four outputs, mirrored back, are averaged (test-time augmentation). On the 20
-   validation rooms this raised OMQ from 0.420 to 0.439 at 1.8 times the network's time; averaging over all
-   eight symmetries of the square grid gave 0.440 at 2.8 times. The calibration is fitted on what
-   ``predict`` gives, so it is refitted whenever this changes (``train_detector.py --recalibrate``).
+4. **Flips** (``BevModel.flips``, stored with the weights; off in the bundled ones): the network also sees the
+   grid mirrored in x, in y and in both, and its four outputs, mirrored back, are averaged (test-time
+   augmentation). On the 20 validation rooms it raised OMQ from 0.440 to 0.455 (0.420 to 0.442 for the
+   version 2 network), but on the twins by 0.008 / 0.001 only, and it took bev past the 2 s budget on the
+   largest drifted maps (fgr_icp's houses: 2.0-2.7 s, two jobs at a time), so the bundled weights run one
+   pass. The calibration is fitted on what ``predict`` gives, so it is refitted whenever this changes
+   (``train_detector.py --recalibrate [--no-flips]``).
 5. **Decoding** (``decode``): peaks of the class-agnostic heatmap (the maximum over classes) that are the
    maximum of their 3x3 neighbourhood and score at least the stored threshold, at most ``TOP_K``, then
    class-agnostic 3D non-maximum suppression at IoU ``NMS_IOU``. An object's class scores come from all 30
