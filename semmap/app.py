@@ -5,8 +5,8 @@ run directory's ``.hydra/``, and names the run directory (``hydra.run.dir`` / ``
 
 Sweeps are fault tolerant and resumable: a job that fails writes ``failure.json`` (error and traceback) into
 its directory and the sweep goes on; a job whose directory already holds a finished ``metrics.json`` for
-the same config is skipped (``resume=false`` reruns it), so re-running a sweep into the same
-``hydra.sweep.dir`` only runs what did not finish.
+the same config and the same detector weights (``config_hash``) is skipped (``resume=false`` reruns it), so
+re-running a sweep into the same ``hydra.sweep.dir`` only runs what did not finish.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from semmap.config import config_dir, to_schema  # noqa: E402
+from semmap.detection import model_files  # noqa: E402
 from semmap.errors import InputError  # noqa: E402
 from semmap.io.files import atomic_write_text, remove_partials  # noqa: E402
 from semmap.pipeline import PipelineConfig, run  # noqa: E402
@@ -47,11 +48,25 @@ _COSMETIC = ("progress", "resume")
 
 
 def config_hash(cfg: DictConfig) -> str:
-    """A short hash of the job's resolved config, without the keys that do not change results."""
+    """A short hash of the job's resolved config, without the keys that do not change results, and of the
+    contents of the detector's weights and calibration (``semmap.detection.model_files``): retraining the
+    bundled weights changes it, so a resumed sweep reruns the jobs that used the old ones."""
     plain = OmegaConf.to_container(cfg, resolve=True)
     for key in _COSMETIC:
         plain.pop(key, None)
+    detector = plain.get("detector") or {}
+    files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""))
+    if files:
+        plain["_model_files"] = {str(f): _file_digest(f) for f in files}
     return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _file_digest(path: Path) -> str:
+    """The sha256 of a file's contents, or ``missing`` (the job then fails naming the file)."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
 
 
 def finished(out: Path, metrics_name: str, digest: str) -> dict[str, Any] | None:
@@ -95,9 +110,9 @@ def record_failure(out: Path, kind: str, error: str, trace: str = "") -> None:
 class SweepProgress(Callback):
     """Progress of a sweep, logged as each job ends, and a summary when the sweep ends.
 
-    The launchers run jobs in other processes (semmap's `processes` launcher, Ray tasks), so progress is counted from the
-    sweep directory itself: the number of jobs (from the sweep's overrides, as Hydra's basic sweeper splits
-    them) and a fresh id are written there when the sweep starts, and each job, as it ends, leaves a record
+    The launchers run jobs in other processes (semmap's `processes` launcher, Ray tasks), so progress is counted
+    from the sweep directory itself: the number of jobs (from the sweep's overrides, as Hydra's basic sweeper
+    splits them) and a fresh id are written there when the sweep starts, and each job, as it ends, leaves a record
     under ``RECORDS/<id>/`` saying whether its folder holds ``metrics.json`` (ok) or ``failure.json``
     (failed). Only this sweep's records count: the jobs of an earlier sweep into the same directory do not.
     """

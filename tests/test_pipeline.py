@@ -163,3 +163,35 @@ def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_fi
                            capture_output=True, text=True, timeout=600)
     assert third.returncode == 0, third.stderr
     assert "sweep finished: 1 of 1 jobs done (1 ok, 0 failed)" in third.stdout + third.stderr
+
+
+def _job_config(overrides):
+    from hydra import compose, initialize_config_dir
+
+    from semmap.config import config_dir
+
+    with initialize_config_dir(str(config_dir()), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_a_finished_run_counts_as_done_only_while_its_detector_weights_are_unchanged(tmp_path):
+    """The resume check's config hash covers the contents of the weights a learned detector loads, so a
+    retrained network reruns the jobs that used the old one; the path alone does not change it."""
+    import shutil
+
+    from semmap.app import config_hash
+    from semmap.detection import model_files
+    from semmap.detection.bev import BevModel, bundled_weights_path
+
+    weights = tmp_path / "bev.pt"
+    shutil.copy(bundled_weights_path(), weights)
+    before = config_hash(_job_config(["detector=bev", f"detector.weights={weights}"]))
+    assert before == config_hash(_job_config(["detector=bev", f"detector.weights={weights}"]))
+    model = BevModel.load(weights)
+    model.threshold = 0.5
+    model.save(weights)
+    assert config_hash(_job_config(["detector=bev", f"detector.weights={weights}"])) != before
+    shutil.copy(bundled_weights_path(), weights)
+    assert config_hash(_job_config(["detector=bev", f"detector.weights={weights}"])) == before
+    assert model_files("bev") == [bundled_weights_path()] and model_files("oracle") == []
+    assert [p.name for p in model_files("lift2d")] == ["lift2d_calibration.json"]
