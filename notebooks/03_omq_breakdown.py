@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -25,7 +27,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import semmap
-from semmap.evaluation.omq import evaluate_files
+from semmap.evaluation.omq import evaluate_files, loss_breakdown
 from semmap.io.benchbot import load_results
 
 EXAMPLE = Path(semmap.__file__).parent / "data" / "examples" / "miniroom_1_perturbed_results.json"
@@ -53,3 +55,11 @@ plt.tight_layout()
 # %%
 table = scores.per_object
 table[table["status"] != "TP"]
+
+# %% [markdown]
+# Where the score is lost: OMQ factors as `found` (the OMQ perfect matches would give: recall and FP cost)
+# times `avg_pairwise`; the `omq_true_*` columns keep the assignment and make the labels, the boxes or the
+# false positives perfect. `experiments/eval_detectors.py` prints the same breakdown for every detector.
+
+# %%
+loss_breakdown(scores.per_object).T
