@@ -2,6 +2,7 @@
 
     python experiments/eval_detectors.py                           # 10 twins x 5 detectors x {gt, fgr_icp}
     python experiments/eval_detectors.py --scenes miniroom_1 --registrations gt --max-frames 100
+    python experiments/eval_detectors.py --detectors bev --registrations fgr_icp --trajectories OLD --out NEW
 
 Three resumable Hydra sweeps (``semmap run -m``, two jobs at a time, each job in its own process) into --out;
 re-running skips finished jobs and failed jobs are marked:
@@ -13,7 +14,8 @@ re-running skips finished jobs and failed jobs are marked:
 - ``fgr_icp/SCENE/``: each scene registered once with ``fgr_icp`` (oracle detector);
 - ``fgr_icp_replayed/``: the other detectors on those very poses (``registration=replay`` of each scene's
   ``trajectory_est.txt``), so registration runs once per scene, not once per detector, and every detector
-  sees the same map errors.
+  sees the same map errors. ``--trajectories OLD`` replays the trajectories of an earlier eval folder instead
+  of registering again (a retrained detector on the very poses of an earlier table).
 
 The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and registration, with each
 detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and lift2d
@@ -154,6 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--registrations", nargs="+", default=["gt", "fgr_icp"], choices=["gt", "fgr_icp"])
     parser.add_argument("--max-frames", type=int, default=0, help="frames per scene (0: the whole path)")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--trajectories", type=Path, default=None,
+                        help="an earlier eval folder: replay its fgr_icp/SCENE/trajectory_est.txt instead of "
+                             "registering again (new detectors or weights on the same poses)")
     parser.add_argument("--table-only", action="store_true", help="do not run, only collect and print")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -161,6 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     common = [f"scene={','.join(args.scenes)}", *args.overrides,
               *([f"max_frames={args.max_frames}"] if args.max_frames else [])]
     others = [d for d in args.detectors if d != "oracle"]
+    registered = (args.trajectories.resolve() if args.trajectories else out) / "fgr_icp"
+    if args.trajectories and not args.table_only:
+        missing = [s for s in args.scenes if not (registered / s / "trajectory_est.txt").exists()]
+        if missing:
+            parser.error(f"--trajectories {args.trajectories}: no fgr_icp/SCENE/trajectory_est.txt for {missing}")
     cached = ["scene.kind=sequence", f"scene.root={out}/frames/${{scene.name}}", EXCLUDE]
     if not args.table_only:
         if "gt" in args.registrations or others:
@@ -169,11 +179,12 @@ def main(argv: list[str] | None = None) -> int:
             sweep(["registration=gt", f"detector={','.join(args.detectors)}", *cached, *common], out / "gt",
                   args.jobs)
         if "fgr_icp" in args.registrations:
-            sweep(["registration=fgr_icp", "detector=oracle", "hydra.sweep.subdir=${scene.name}", *common],
-                  out / "fgr_icp", args.jobs)
+            if not args.trajectories:
+                sweep(["registration=fgr_icp", "detector=oracle", "hydra.sweep.subdir=${scene.name}", *common],
+                      out / "fgr_icp", args.jobs)
             if others:
                 sweep(["registration=replay", f"detector={','.join(others)}",
-                       f"registration.trajectory={out}/fgr_icp/${{scene.name}}/trajectory_est.txt", *cached,
+                       f"registration.trajectory={registered}/${{scene.name}}/trajectory_est.txt", *cached,
                        *common], out / "fgr_icp_replayed", args.jobs)
     parts = [summarise(collect_runs(out / "gt")) if (out / "gt").exists() else pd.DataFrame(),
              summarise(collect_runs(out / "fgr_icp")) if (out / "fgr_icp").exists() else pd.DataFrame(),
