@@ -88,11 +88,10 @@ BREAKDOWN_MEANS = ["omq", "found", "recall", "avg_spatial", "avg_label", "avg_pa
 BREAKDOWN_SUMS = ["n_gt", "tp", "fn", "fp"]
 
 
-def breakdown(root: Path, registration: str | None = None) -> pd.DataFrame:
-    """Where each detector loses OMQ (``semmap.evaluation.omq.loss_breakdown`` of every ok job's
-    ``per_object.csv``), per registration, detector and scene family: the per-scene numbers averaged, the
-    counts summed."""
-    runs = collect_runs(root)
+def breakdown(root: Path, runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
+    """Where each detector loses OMQ (``semmap.evaluation.omq.loss_breakdown`` of the ``per_object.csv`` of
+    every ok job in ``runs``, collected from ``root``), per registration, detector and scene family: the
+    per-scene numbers averaged, the counts summed; ``registration`` relabels."""
     rows = []
     for _, run in runs[runs["status"] == "ok"].iterrows():
         per_object = root / run["job"] / "per_object.csv"
@@ -186,18 +185,16 @@ def main(argv: list[str] | None = None) -> int:
                 sweep(["registration=replay", f"detector={','.join(others)}",
                        f"registration.trajectory={registered}/${{scene.name}}/trajectory_est.txt", *cached,
                        *common], out / "fgr_icp_replayed", args.jobs)
-    parts = [summarise(collect_runs(out / "gt")) if (out / "gt").exists() else pd.DataFrame(),
-             summarise(collect_runs(out / "fgr_icp")) if (out / "fgr_icp").exists() else pd.DataFrame(),
-             summarise(collect_runs(out / "fgr_icp_replayed"), "fgr_icp")
-             if (out / "fgr_icp_replayed").exists() else pd.DataFrame()]
-    table = pd.concat([p for p in parts if len(p)], ignore_index=True) if any(len(p) for p in parts) else pd.DataFrame()
+    sweeps = [(out / name, relabel) for name, relabel in
+              (("gt", None), ("fgr_icp", None), ("fgr_icp_replayed", "fgr_icp")) if (out / name).exists()]
+    runs = [(root, collect_runs(root), relabel) for root, relabel in sweeps]
+    parts = [part for part in (summarise(r, relabel) for _, r, relabel in runs) if len(part)]
+    table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
     text = ["## Twins: mean OMQ per scene family", "", markdown(table) if len(table) else "(no runs)", ""]
     if len(table):
         text.append(f"Detection time target: at most {MAX_SECONDS} s per map; "
                     f"max measured {np.nanmax(table['detect_s_max'].astype(float)):.2f} s.")
-    losses = [breakdown(out / name, relabel) for name, relabel in
-              (("gt", None), ("fgr_icp", None), ("fgr_icp_replayed", "fgr_icp")) if (out / name).exists()]
-    losses = [part for part in losses if len(part)]
+    losses = [part for part in (breakdown(root, r, relabel) for root, r, relabel in runs) if len(part)]
     if losses:
         text += ["", "## Where OMQ is lost (per-scene means; counts summed)", "",
                  "OMQ = found x avg_pairwise. found = TP / (TP + FN + FP cost), the OMQ if every match were "

@@ -78,6 +78,7 @@ def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_pa
     from conftest import gt_doc, one_hot, results_doc
     from semmap.evaluation.omq import loss_breakdown, score_map
     from semmap.io.benchbot import parse_ground_truth, parse_results
+    from semmap.tables import collect_runs
 
     chair = {"class": "chair", "centroid": [0, 0, 0.5], "extent": [1.0, 1.0, 1.0], "isgroup": False}
     cup = {"class": "cup", "centroid": [3, 0, 0.05], "extent": [0.1, 0.1, 0.1], "isgroup": False}
@@ -94,7 +95,7 @@ def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_pa
         s = score_map(parse_ground_truth(gt_doc([chair, cup])), parse_results(results_doc(proposals)).object_map)
         s.per_object.to_csv(job / "per_object.csv", index=False)
         expected[scene] = loss_breakdown(s.per_object).iloc[0]
-    table = _script("eval_detectors").breakdown(tmp_path).set_index("family")
+    table = _script("eval_detectors").breakdown(tmp_path, collect_runs(tmp_path)).set_index("family")
     mini = table.loc["miniroom"]
     assert mini["omq"] == pytest.approx((expected["miniroom_1"]["omq"] + expected["miniroom_2"]["omq"]) / 2)
     assert mini["avg_label"] == pytest.approx(0.7, abs=1e-6) and (mini["tp"], mini["fn"], mini["n_gt"]) == (2, 2, 4)

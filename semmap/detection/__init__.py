@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from importlib import resources
+import importlib
 from pathlib import Path
 
 from semmap.detection.base import CLASS_LIST, DETECTORS, Detector, DetectorConfig, MaskNoiseConfig
@@ -20,19 +20,21 @@ from semmap.types import ObjectMap
 
 __all__ = ["CLASS_LIST", "DETECTORS", "Detector", "DetectorConfig", "MaskNoiseConfig", "make_detector", "model_files"]
 
-#: The bundled weights of the learned detectors (``semmap/data/weights/``), used when ``detector.weights`` is empty.
-BUNDLED_WEIGHTS = {"geometric": "geometric.npz", "bev": "bev.pt", "votenet": "votenet.pt"}
+#: Detectors that load weights (``detector.weights``, or their module's ``bundled_weights_path()``).
+LEARNED = ("geometric", "bev", "votenet")
 
 
 def model_files(name: str, weights: str = "") -> list[Path]:
     """The files detector ``name``'s results depend on beyond its config: its weights (``weights``, or the
     bundled ones) and its bundled calibration, where it has them. A resumed sweep hashes their contents with
     the config, so retrained weights rerun the jobs that used the old ones."""
-    bundled = Path(str(resources.files("semmap") / "data" / "weights"))
+    from semmap.detection.calibration import bundled_calibration_path
+
     files = []
-    if name in BUNDLED_WEIGHTS:
-        files.append(Path(weights) if weights else bundled / BUNDLED_WEIGHTS[name])
-    calibration = bundled / f"{name}_calibration.json"
+    if name in LEARNED:
+        module = importlib.import_module(f"semmap.detection.{name}")
+        files.append(Path(weights) if weights else module.bundled_weights_path())
+    calibration = bundled_calibration_path(name)
     return files + ([calibration] if calibration.is_file() else [])
 
 

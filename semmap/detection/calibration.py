@@ -66,10 +66,15 @@ class Calibration:
             raise InputError(f"missing or non-numeric calibration value ({err})", field=str(err), path=path) from None
 
 
+def bundled_calibration_path(detector: str) -> Path:
+    """Where ``detector``'s committed calibration lives (``semmap/data/weights/<detector>_calibration.json``)."""
+    return Path(str(resources.files("semmap").joinpath(f"data/weights/{detector}_calibration.json")))
+
+
 def bundled_calibration(detector: str) -> Calibration | None:
-    """The committed calibration of ``detector`` (``semmap/data/weights/<detector>_calibration.json``), if any."""
-    ref = resources.files("semmap").joinpath(f"data/weights/{detector}_calibration.json")
-    return Calibration.load(Path(str(ref))) if ref.is_file() else None
+    """The committed calibration of ``detector``, if it has one."""
+    path = bundled_calibration_path(detector)
+    return Calibration.load(path) if path.is_file() else None
 
 
 def fit(scores: np.ndarray, support: np.ndarray, targets: np.ndarray) -> tuple[Calibration, float, float]:
