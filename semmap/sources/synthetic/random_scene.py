@@ -73,6 +73,12 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
     start = np.array([rng.uniform(-0.3, 0.3) * size[0], rng.uniform(-0.3, 0.3) * size[1]])
     keep = (np.r_[start - 0.6, -1.0], np.r_[start + 0.6, 3.0])           # the robot's start stays free
 
+    def add(cls, ext, b_lo, b_hi):
+        placed.append((b_lo, b_hi))
+        classes.append(cls)
+        centroids.append((b_lo + b_hi) / 2)
+        extents.append(ext)
+
     def place(cls, ext, z0, xy_lo, xy_hi, tries=40):
         for _ in range(tries):
             if np.any(xy_hi - xy_lo < ext[:2]):
@@ -80,10 +86,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             xy = rng.uniform(xy_lo + ext[:2] / 2, xy_hi - ext[:2] / 2)
             b_lo, b_hi = np.r_[xy - ext[:2] / 2, z0], np.r_[xy + ext[:2] / 2, z0 + ext[2]]
             if _free(b_lo, b_hi, placed + [keep], 0.05):
-                placed.append((b_lo, b_hi))
-                classes.append(cls)
-                centroids.append((b_lo + b_hi) / 2)
-                extents.append(ext)
+                add(cls, ext, b_lo, b_hi)
                 return True
         return False
 
@@ -95,7 +98,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             ext = typical_extent("chair", rng)
             axis, side = int(rng.integers(2)), int(rng.integers(2))   # the table side the chair faces
             depth = ext[axis] * rng.uniform(*config.tuck_depth)
-            lo_c, hi_c = np.empty(3), np.empty(3)
+            lo_c = np.empty(3)
             edge = t_hi[axis] if side else t_lo[axis]
             lo_c[axis] = edge - depth if side else edge - ext[axis] + depth
             other = 1 - axis
@@ -107,10 +110,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             if np.any(lo_c[:2] < lo + 0.05) or np.any(hi_c[:2] > hi - 0.05):
                 continue
             if _free(lo_c, hi_c, [b for b in placed if b is not table] + [keep], 0.05):
-                placed.append((lo_c, hi_c))
-                classes.append("chair")
-                centroids.append((lo_c + hi_c) / 2)
-                extents.append(ext)
+                add("chair", ext, lo_c, hi_c)
 
     def along_wall(cls, ext, z0):
         """Place within 0.6 m of a random wall at height ``z0`` (the dresser adds a support if nothing is below)."""
