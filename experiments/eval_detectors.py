@@ -54,8 +54,9 @@ TUM = {"lift2d": ["detector.mask_provider=tum_yolo"], "geometric": [], "bev": []
 QUIET = ["record.enabled=false", "progress=false"]
 #: Overrides that also shape the rendered frames (passed to ``semmap scene render`` too).
 FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
-#: Keys left out of job folder names (paths with slashes).
-EXCLUDE = "hydra.job.config.override_dirname.exclude_keys=[progress,resume,registration.trajectory,scene.kind,scene.root]"
+#: Keys left out of job folder names (paths with slashes; one eval folder uses one value of each).
+EXCLUDE = ("hydra.job.config.override_dirname.exclude_keys=[" + ",".join(
+    ["progress", "resume", "registration.trajectory", "scene.kind", "scene.root", "detector.weights"]) + "]")
 
 
 def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
