@@ -61,7 +61,8 @@ def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) 
     elapsed = time.perf_counter() - start
     stamps = np.array([f.timestamp for f in frames])
     err = trajectory_errors(Trajectory(stamps, poses), Trajectory(stamps, np.array([f.pose_gt for f in frames])))
-    row = {"method": method, "seed": seed, "frames": len(frames), **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
+    row = {"method": method, "seed": seed, "frames": len(frames),
+           **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
            "failures": registrar.failures, "loop_closures": getattr(registrar, "loop_closures", 0),
            "frames_per_s": len(frames) / elapsed}
     if times_window and len(frames) >= 300:

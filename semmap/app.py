@@ -140,13 +140,14 @@ class SweepProgress(Callback):
         if HydraConfig.get().mode != RunMode.MULTIRUN:
             return
         sweep, job = Path(config.hydra.sweep.dir), Path(HydraConfig.get().runtime.output_dir)
-        sweep_id = self._total(sweep).get("id")
+        doc = self._total(sweep)
+        sweep_id = doc.get("id")
         if sweep_id:
             metrics = job / str(OmegaConf.select(config, "output.metrics", default="metrics.json"))
             status = "failed" if (job / FAILURE).exists() else "ok" if metrics.exists() else "incomplete"
             name = hashlib.sha1(str(job.resolve()).encode()).hexdigest()[:16]
             atomic_write_text(sweep / self.RECORDS / sweep_id / name, status)
-        log.info("sweep progress: %s", self._progress(sweep))
+        log.info("sweep progress: %s", self._progress(sweep, doc))
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep = Path(config.hydra.sweep.dir)
@@ -159,8 +160,8 @@ class SweepProgress(Callback):
             return {}
         return doc if isinstance(doc, dict) else {}
 
-    def _progress(self, sweep: Path) -> str:
-        doc = self._total(sweep)
+    def _progress(self, sweep: Path, doc: dict | None = None) -> str:
+        doc = self._total(sweep) if doc is None else doc
         total, sweep_id = doc.get("jobs"), doc.get("id")
         records = sorted((sweep / self.RECORDS / sweep_id).glob("*")) if sweep_id else []
         statuses = [p.read_text().strip() for p in records if not p.name.startswith(".")]
