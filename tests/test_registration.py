@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
-from semmap.registration.variants import point_to_plane_information
+from semmap.registration.variants import point_to_plane_information, without_degenerate
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -174,14 +174,44 @@ def test_an_ideal_single_wall_leaves_the_motion_along_it_to_the_odometry_and_fix
     fused = fuse_with_odometry(slid, information, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
     along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
     assert abs(along - 0.01) < 1e-3 and abs(across) < 1e-3
-    # the noise of a real wall's normals gives the slide some information, and 4000 points outweigh one step
+    # the noise of a real wall's normals gives the slide some information, and 4000 points outweigh one step ...
     source, target = _wall(truth, noise_m=0.003)
     noisy = point_to_plane_information(source, target, truth, config)
     fused = fuse_with_odometry(slid, noisy, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
     assert (np.linalg.inv(truth) @ fused)[0, 3] > 0.035
+    # ... unless the degenerate directions are dropped: then the slide is the odometry's again
+    dropped = without_degenerate(noisy, config.degeneracy_ratio)
+    fused = fuse_with_odometry(slid, dropped, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
+    assert abs(along - 0.01) < 2e-3 and abs(across) < 1e-3
     # a registration constrained in every direction is left where it is
     full = np.eye(6) * 1e9
     np.testing.assert_allclose(fuse_with_odometry(slid, full, prior, 0.015, 0.5), slid, atol=1e-5)
+
+
+def test_the_icp_variants_fuse_without_a_noisy_walls_slide_and_rgbd_odometry_keeps_its_information():
+    truth = np.eye(4)
+    source, target = _wall(truth, noise_m=0.003)
+    for method, ratio, free in (("icp", 0.003, 3), ("fgr_icp", 0.003, 3), ("icp", 0.0, 0), ("rgbd_odometry", 0.003, 0)):
+        registrar = make_registrar(RegistrationConfig(method=method, degeneracy_ratio=ratio))
+        if method == "rgbd_odometry":
+            registrar._current, registrar._target = (None, source), target
+        else:
+            registrar._source, registrar._target = source, target
+        strength = np.linalg.eigvalsh(registrar._information(truth))
+        assert np.sum(strength < 1e-6 * strength.max()) == free, (method, ratio)
+
+
+def test_without_degenerate_drops_only_the_directions_weaker_than_the_ratio():
+    rng = np.random.default_rng(1)
+    basis, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    information = (basis * np.array([1e8, 5e7, 1e7, 2e5, 1e5, 1e3])) @ basis.T
+    kept = np.linalg.eigvalsh(without_degenerate(information, 0.003))
+    np.testing.assert_allclose(np.sort(kept)[3:], [1e7, 5e7, 1e8], rtol=1e-6)
+    assert np.all(np.abs(np.sort(kept)[:3]) < 1e-3)   # 2e5 and below are under 0.003 x 1e8
+    np.testing.assert_array_equal(without_degenerate(information, 0.0), information)
+    with pytest.raises(ValueError, match="degeneracy_ratio"):
+        RegistrationConfig(degeneracy_ratio=1.5)
 
 
 def test_icp_fused_with_exact_odometry_follows_it_more_closely_than_icp_alone(frames):

@@ -92,6 +92,15 @@ class RegistrationConfig:
     #: prior then only seeds and guards).
     odometry_sigma_m: float = 0.015
     odometry_sigma_deg: float = 0.5
+    #: Fusion of the ICP variants (``fgr``, ``fgr_icp``, ``icp``): motions that the registration's point-to-plane
+    #: information constrains less than this fraction of its best-constrained one (rotations counted as the
+    #: motion of a point 1 m away) are left to the odometry (degeneracy-aware fusion, after Zhang, Kaess and
+    #: Singh, ICRA 2016; ``rgbd_odometry``'s photometric term constrains them, so it keeps them). On a real wall the
+    #: estimated normals' noise gives the slide along it an information that a thousand points make
+    #: larger than one odometry step's, although the slide is free; this threshold removes it. 0 keeps the
+    #: information as computed. The value was chosen on the twins miniroom:1-3 and checked on miniroom:4-5
+    #: (README, "degenerate motions").
+    degeneracy_ratio: float = 0.003
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
     trajectory: str = ""
@@ -106,6 +115,8 @@ class RegistrationConfig:
                 self.odometry_sigma_deg > 0):
             raise ValueError("registration.odometry_sigma_m and odometry_sigma_deg must both be positive, or both 0 "
                              f"(no odometry edges); got {self.odometry_sigma_m!r} and {self.odometry_sigma_deg!r}")
+        if not 0 <= self.degeneracy_ratio < 1:
+            raise ValueError(f"registration.degeneracy_ratio must be in [0, 1), got {self.degeneracy_ratio!r}")
         if self.anchor not in ("initial_pose", "fixed"):
             raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
         if self.method == "replay" and not self.trajectory:

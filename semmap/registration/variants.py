@@ -106,11 +106,9 @@ def point_to_plane_information(source, target, pose: np.ndarray, config: Registr
     by the inverse variance of the point-to-plane residuals. Open3D's ``get_information_matrix_from_point_clouds``
     is point-to-point: it lets every correspondence fix all three translations, so a single wall would look as
     well constrained along itself as across it, and the fusion with odometry would not know where ICP slides.
-    On real walls the estimated normals' noise still gives the slide along them some information: a few
-    thousand noisy points can outweigh one odometry step there. Reporting weakly constrained motions as free
-    (Zhang et al.'s degeneracy-aware estimation, ICRA 2016: eigenvalues under 1 or 5 % of the largest) did not
-    lower the twins' ATE (miniroom:1-3, ``icp``: mean 0.130 and 0.139 m against 0.123 m without), so it is
-    not done. None with too few correspondences.
+    On real walls the estimated normals' noise still gives the slide along them some information, and a few
+    thousand noisy points outweigh one odometry step there: the ICP variants pass it through
+    ``without_degenerate``. None with too few correspondences.
     """
     result = reg.evaluate_registration(source, target, config.icp_distance_voxels * config.voxel_size, pose)
     pairs = np.asarray(result.correspondence_set)
@@ -123,6 +121,21 @@ def point_to_plane_information(source, target, pose: np.ndarray, config: Registr
     variance = max(float(np.mean(residuals ** 2)), MIN_PLANE_SIGMA_M ** 2)
     jacobian = np.hstack([np.cross(points, normals), normals])
     return jacobian.T @ jacobian / variance
+
+
+def without_degenerate(information: np.ndarray, ratio: float) -> np.ndarray:
+    """``information`` with its eigen-directions weaker than ``ratio`` times the strongest set to zero.
+
+    Rotations (radians) and translations (metres) share one eigen-decomposition, a rotation counting as the
+    motion of a point 1 m away (the twins' and the Kinect's surfaces are 0.4-3 m off). Zeroed directions carry
+    no information, so ``fuse_with_odometry`` takes them from the odometry alone: the slide along a lone
+    wall or a corridor that ICP reports with a fitness of 1.
+    """
+    if ratio <= 0:
+        return information
+    strength, directions = np.linalg.eigh(information)
+    strength = np.where(strength < ratio * strength.max(), 0.0, strength)
+    return (directions * strength) @ directions.T
 
 
 class GroundTruth(Registrar):
@@ -199,7 +212,8 @@ class LocalMapRegistrar(Registrar):
         return self._solve(self._source, target, prior)
 
     def _information(self, pose):
-        return point_to_plane_information(self._source, self._target, pose, self.config)
+        information = point_to_plane_information(self._source, self._target, pose, self.config)
+        return None if information is None else without_degenerate(information, self.config.degeneracy_ratio)
 
     def _solve(self, source, target, prior):
         raise NotImplementedError
@@ -318,6 +332,12 @@ class RgbdOdometry(Registrar):
         return (pose, *evaluate(self._current[1], self._target, pose, self.config))
 
     def _information(self, pose):
+        """The geometric information as computed: the photometric term also constrains what geometry leaves free.
+
+        Dropping the weak geometric directions here (``without_degenerate``) made the steps worse on every twin
+        measured (RPE translation 0.5-1.6 mm -> 1.8-2.8 mm on miniroom:1-5; README), as the odometry then decided the
+        motions that the images' texture had fixed.
+        """
         return point_to_plane_information(self._current[1], self._target, pose, self.config)
 
     def _accepted(self, frame, pose, trusted):
