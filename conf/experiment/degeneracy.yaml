@@ -1,0 +1,19 @@
+# @package _global_
+# Degeneracy-aware odometry fusion on and off, for the two ICP variants on the five minirooms (registration only:
+# the trajectories' ATE and RPE in each job's metrics.json; README "Degenerate motions"):
+#   semmap run -m +experiment=degeneracy
+# One 300-frame ATE moves by centimetres with tiny differences, so read the means over the scenes.
+defaults:
+  - override /hydra/launcher: processes
+  - override /detector: none
+
+hydra:
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      scene: miniroom_1,miniroom_2,miniroom_3,miniroom_4,miniroom_5
+      registration: icp,fgr_icp
+      registration.degeneracy_ratio: 0,0.003
+  sweep:
+    dir: outputs/multirun/degeneracy/${now:%Y-%m-%d_%H-%M-%S}
