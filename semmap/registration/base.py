@@ -92,14 +92,13 @@ class RegistrationConfig:
     #: prior then only seeds and guards).
     odometry_sigma_m: float = 0.015
     odometry_sigma_deg: float = 0.5
-    #: Fusion of the ICP variants (``fgr``, ``fgr_icp``, ``icp``): motions that the registration's point-to-plane
-    #: information constrains less than this fraction of its best-constrained one (rotations counted as the
-    #: motion of a point 1 m away) are left to the odometry (degeneracy-aware fusion, after Zhang, Kaess and
-    #: Singh, ICRA 2016; ``rgbd_odometry``'s photometric term constrains them, so it keeps them). On a real wall the
-    #: estimated normals' noise gives the slide along it an information that a thousand points make
-    #: larger than one odometry step's, although the slide is free; this threshold removes it. 0 keeps the
-    #: information as computed. The value was chosen on the twins miniroom:1-3 and checked on miniroom:4-5
-    #: (README, "degenerate motions").
+    #: Fusion of the ICP variants (``fgr``, ``fgr_icp``, ``icp``) with the odometry: the motions that the
+    #: registration's point-to-plane information constrains less than this fraction of its best-constrained one
+    #: (a rotation counted as the motion of a point 1 m away) are left to the odometry alone (degeneracy-aware
+    #: fusion, after Zhang, Kaess and Singh, ICRA 2016). On a real wall the normals' noise gives the free slide
+    #: along it more information than one odometry step has; this removes it. 0 keeps the information as
+    #: computed. ``rgbd_odometry`` keeps it always: its photometric term constrains those motions. Chosen on the
+    #: twins miniroom:1-3, checked on miniroom:4-5 (README, "Degenerate motions").
     degeneracy_ratio: float = 0.003
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
