@@ -180,7 +180,7 @@ def test_an_ideal_single_wall_leaves_the_motion_along_it_to_the_odometry_and_fix
     fused = fuse_with_odometry(slid, noisy, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
     assert (np.linalg.inv(truth) @ fused)[0, 3] > 0.035
     # ... unless the degenerate directions are dropped: then the slide is the odometry's again
-    dropped = without_degenerate(noisy, config.degeneracy_ratio)
+    dropped = without_degenerate(noisy, 0.003)
     fused = fuse_with_odometry(slid, dropped, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
     along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
     assert abs(along - 0.01) < 2e-3 and abs(across) < 1e-3

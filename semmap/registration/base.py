@@ -96,10 +96,12 @@ class RegistrationConfig:
     #: registration's point-to-plane information constrains less than this fraction of its best-constrained one
     #: (a rotation counted as the motion of a point 1 m away) are left to the odometry alone (degeneracy-aware
     #: fusion, after Zhang, Kaess and Singh, ICRA 2016). On a real wall the normals' noise gives the free slide
-    #: along it more information than one odometry step has; this removes it. 0 keeps the information as
-    #: computed. ``rgbd_odometry`` keeps it always: its photometric term constrains those motions. Chosen on the
-    #: twins miniroom:1-3, checked on miniroom:4-5 (README, "Degenerate motions").
-    degeneracy_ratio: float = 0.003
+    #: along it more information than one odometry step has; a ratio removes it. 0 (the default) keeps the
+    #: information as computed. 0.003 lowered the mean ATE on the minirooms (icp 0.126 -> 0.104 m, fgr_icp
+    #: 0.125 -> 0.094 m over miniroom:1-5) but raised it in the houses (icp 1.03 -> 1.54 m over house:1-3), where
+    #: the odometry's systematic drift then decides more of each step (README, "Degenerate motions").
+    #: ``rgbd_odometry`` ignores it: its photometric term constrains those motions.
+    degeneracy_ratio: float = 0.0
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
     trajectory: str = ""
