@@ -98,8 +98,9 @@ class RegistrationConfig:
     #: fusion, after Zhang, Kaess and Singh, ICRA 2016). On a real wall the normals' noise gives the free slide
     #: along it more information than one odometry step has; a ratio removes it. 0 (the default) keeps the
     #: information as computed. 0.003 lowered the mean ATE on the minirooms (icp 0.126 -> 0.104 m, fgr_icp
-    #: 0.125 -> 0.094 m over miniroom:1-5) but raised it in the houses (icp 1.03 -> 1.54 m over house:1-3), where
-    #: the odometry's systematic drift then decides more of each step (README, "Degenerate motions").
+    #: 0.125 -> 0.094 m over miniroom:1-5) but raised it in the houses (icp 1.03 -> 1.54 m over house:1-3;
+    #: probably because the odometry's systematic drift then decides more of each step; README, "Degenerate
+    #: motions").
     #: ``rgbd_odometry`` ignores it: its photometric term constrains those motions.
     degeneracy_ratio: float = 0.0
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
