@@ -168,7 +168,7 @@ def rendered_room(seed: int) -> WorldMap:
 
 @pytest.fixture(scope="module")
 def held_out_room() -> tuple[WorldMap, GroundTruthMap]:
-    """Held-out random room 5003 (training used layout seeds 1000-1074) and its ground truth."""
+    """Held-out random room 5003 (bev and geometric train on layout seeds 1000-1299) and its ground truth."""
     return rendered_room(5003), random_ground_truth(5003)
 
 
