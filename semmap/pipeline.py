@@ -16,7 +16,7 @@ import resource
 import time
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -126,7 +126,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         source = inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None), cfg.fault)
     registrar = make_registrar(cfg.registration)
     world = WorldMap(cfg.mapping)
-    detector = make_detector(cfg.detector)
+    detector = make_detector(detector_config_for(cfg.detector, source.ground_truth))
     rec = record.open_recording(out / cfg.output.recording, cfg.record,
                                 recording_name=f"{cfg.scene.name} {cfg.registration.method} {cfg.detector.name}"
                                 ) if cfg.record.enabled else None
@@ -245,6 +245,14 @@ def task_details(cfg: PipelineConfig) -> dict[str, Any]:
     mode = "passive" if cfg.path.kind == "passive" else "active"
     poses = "ground_truth" if cfg.registration.method == "gt" else "dead_reckoning"
     return {"name": f"semantic_slam:{mode}:{poses}", "results_format": "object_map"}
+
+
+def detector_config_for(config: DetectorConfig, ground_truth) -> DetectorConfig:
+    """The detector's config for a scene: a class prior from BenchBot's ground truths leaves out the scene's own
+    (unless ``class_prior_exclude`` names another), so the map is never scored with its own class counts."""
+    if config.class_prior == "none" or ground_truth is None or config.class_prior_exclude:
+        return config
+    return replace(config, class_prior_exclude=ground_truth.environment.key)
 
 
 def write_scores(out: Path, names: OutputConfig, scores: Scores, environment: Environment) -> None:

@@ -29,6 +29,8 @@ SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
 
 DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev", "votenet")
 LABEL_MODES = ("calibrated", "scores", "one_hot")
+#: ``detector.class_prior`` values (``semmap.detection.priors``).
+CLASS_PRIORS = ("none", "benchbot")
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,13 @@ class DetectorConfig:
     associate_voxel: float = 0.05
     #: ``geometric``, ``bev``, ``votenet``: path of the weights (empty: the bundled ones).
     weights: str = ""
+    #: ``benchbot``: each object's class probabilities are moved from the random training rooms' class prior
+    #: (every class about equally common) to that of BenchBot's develop ground truths, leaving out the mapped
+    #: environment's own (``semmap.detection.priors``); ``none`` keeps them as the detector gives them.
+    class_prior: str = "none"
+    #: The environment (``name:variant``) whose ground truth the ``benchbot`` prior leaves out; the pipeline sets
+    #: it to the scene's own.
+    class_prior_exclude: str = ""
     #: Seeds mask degradation and any sampling.
     seed: int = 0
 
@@ -105,6 +114,8 @@ class DetectorConfig:
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6:   # lift2d's association grid nests the map's
             raise ValueError(f"detector.associate_voxel ({self.associate_voxel}) must be a whole multiple of "
                              f"detector.voxel_size ({self.voxel_size})")
+        if self.class_prior not in CLASS_PRIORS:
+            raise ValueError(f"detector.class_prior must be one of {CLASS_PRIORS}, got {self.class_prior!r}")
         if not self.support_gap >= 0:
             raise ValueError(f"detector.support_gap must be >= 0 metres, got {self.support_gap!r}")
 
@@ -146,8 +157,12 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
 
     Applies the config's class restriction (scores of other classes are zeroed; objects left with none are
     dropped), then its label mode: ``one_hot``, ``scores`` (tempered by ``temperature``) or ``calibrated``
-    (``calibration.apply(scores, support)``; without a calibration, as ``scores``).
+    (``calibration.apply(scores, support)``; without a calibration, as ``scores``). The class prior
+    (``class_prior``) moves the probabilities last, after calibration (the calibration was fitted under the
+    training rooms' prior), and before the arg-max of ``one_hot``.
     """
+    from semmap.detection.priors import apply_class_prior
+
     scores = np.asarray(scores, float).reshape(-1, len(OBJECT_CLASSES))
     support = np.ones(len(scores)) if support is None else np.asarray(support, float)
     if config.classes:
@@ -156,12 +171,15 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
     centroids, extents = np.asarray(centroids).reshape(-1, 3)[keep], np.asarray(extents).reshape(-1, 3)[keep]
     scores, support = scores[keep], support[keep]
     if config.labels == "one_hot":
+        top = apply_class_prior(scores, config.class_prior, config.class_prior_exclude).argmax(1)
         probs = np.zeros_like(scores)
-        probs[np.arange(len(scores)), scores.argmax(1)] = config.one_hot_confidence
+        probs[np.arange(len(scores)), top] = config.one_hot_confidence
     elif config.labels == "calibrated" and calibration is not None:
         probs = temper(calibration.apply(scores, support), config.temperature)
     else:
         probs = temper(scores, config.temperature)
+    if config.labels != "one_hot":
+        probs = apply_class_prior(probs, config.class_prior, config.class_prior_exclude)
     full = np.zeros((len(probs), len(CLASS_LIST)))
     full[:, :len(OBJECT_CLASSES)] = probs
     return ObjectMap(CLASS_LIST, centroids, extents, full)

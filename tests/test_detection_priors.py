@@ -1,0 +1,86 @@
+"""The class prior: label shift from the random training rooms to BenchBot's scenes, without a scene's own
+counts, and the bundled training counts in step with the layouts."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from semmap.detection import DetectorConfig
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, finalise
+from semmap.detection.priors import (SMOOTHING, TRAINING_SEEDS, apply_class_prior, benchbot_prior,
+                                     count_training_classes, shift_prior, training_counts_path, training_prior)
+from semmap.io.benchbot import load_ground_truths
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION
+
+CHAIR, CAKE = OBJECT_CLASSES.index("chair"), OBJECT_CLASSES.index("cake")
+
+
+def test_shift_prior_is_bayes_rule_and_keeps_each_rows_object_mass():
+    probs = np.zeros((2, len(OBJECT_CLASSES)))
+    probs[0, [CHAIR, CAKE]] = [0.3, 0.5]          # 0.2 left to background
+    source = np.full(len(OBJECT_CLASSES), 1 / len(OBJECT_CLASSES))
+    target = source.copy()
+    target[CHAIR], target[CAKE] = 4 * source[CHAIR], source[CAKE] / 2
+    shifted = shift_prior(probs, target / target.sum(), source)
+    ratio = (0.3 * 4) / (0.5 / 2)
+    assert shifted[0, CHAIR] / shifted[0, CAKE] == pytest.approx(ratio)
+    np.testing.assert_allclose(shifted.sum(1), [0.8, 0.0])
+    np.testing.assert_array_equal(shift_prior(probs, source, source), probs)
+
+
+def test_the_benchbot_prior_leaves_the_excluded_environment_out():
+    gts = load_ground_truths()
+    own = Counter(gts["miniroom:1"].classes)
+    everything, without = benchbot_prior(), benchbot_prior("miniroom:1")
+    counts = Counter()
+    for key, gt in gts.items():
+        if key != "miniroom:1":
+            counts.update(gt.classes)
+    expected = np.array([counts[c] for c in OBJECT_CLASSES], float) + SMOOTHING
+    np.testing.assert_allclose(without, expected / expected.sum())
+    chair = OBJECT_CLASSES.index("chair")
+    assert own["chair"] > 0 and not np.allclose(everything, without)
+    assert everything.min() > 0 and without[CAKE] < without[chair]   # smoothed: nothing ruled out
+
+
+def test_bundled_training_counts_are_those_of_the_training_layouts():
+    doc = json.loads(training_counts_path().read_text())
+    assert doc["layout_version"] == LAYOUT_VERSION, "rerun experiments/count_training_classes.py"
+    assert doc["seeds"] == [TRAINING_SEEDS.start, TRAINING_SEEDS.stop - 1]
+    assert doc["counts"] == count_training_classes()
+    assert training_prior().shape == (len(OBJECT_CLASSES),)
+
+
+def test_finalise_moves_calibrated_probabilities_to_the_benchbot_prior_and_one_hot_follows_it():
+    scores = np.zeros((1, len(OBJECT_CLASSES)))
+    scores[0, [CHAIR, CAKE]] = [0.35, 0.45]   # cake on top under the training rooms' prior
+    boxes = np.zeros((1, 3)), np.ones((1, 3))
+    plain = finalise(DetectorConfig(labels="scores"), *boxes, scores)
+    shifted = finalise(DetectorConfig(labels="scores", class_prior="benchbot", class_prior_exclude="miniroom:1"),
+                       *boxes, scores)
+    assert CLASS_LIST[plain.label_probs[0].argmax()] == "cake"
+    assert CLASS_LIST[shifted.label_probs[0].argmax()] == "chair"   # BenchBot has chairs, no cakes
+    assert shifted.label_probs[0].sum() == pytest.approx(0.8)
+    np.testing.assert_allclose(shifted.label_probs[0, :len(OBJECT_CLASSES)],
+                               apply_class_prior(scores, "benchbot", "miniroom:1")[0])
+    one_hot = finalise(DetectorConfig(labels="one_hot", class_prior="benchbot"), *boxes, scores)
+    assert CLASS_LIST[one_hot.label_probs[0].argmax()] == "chair"
+
+
+def test_an_unknown_class_prior_is_rejected():
+    with pytest.raises(ValueError, match="class_prior"):
+        DetectorConfig(class_prior="coco")
+
+
+def test_a_run_leaves_its_own_scenes_ground_truth_out_of_the_class_prior():
+    from semmap.pipeline import detector_config_for
+
+    gt = load_ground_truths()["house:2"]
+    config = detector_config_for(DetectorConfig(name="geometric", class_prior="benchbot"), gt)
+    assert config.class_prior_exclude == "house:2"
+    assert detector_config_for(DetectorConfig(name="geometric"), gt).class_prior_exclude == ""
+    assert detector_config_for(DetectorConfig(class_prior="benchbot"), None).class_prior_exclude == ""
