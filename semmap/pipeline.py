@@ -42,7 +42,7 @@ from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import SensorConfig
-from semmap.types import Environment, ObjectMap, Scores, Trajectory
+from semmap.types import Environment, GroundTruthMap, ObjectMap, Scores, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -247,7 +247,7 @@ def task_details(cfg: PipelineConfig) -> dict[str, Any]:
     return {"name": f"semantic_slam:{mode}:{poses}", "results_format": "object_map"}
 
 
-def detector_config_for(config: DetectorConfig, ground_truth) -> DetectorConfig:
+def detector_config_for(config: DetectorConfig, ground_truth: GroundTruthMap | None) -> DetectorConfig:
     """The detector's config for a scene: a class prior from BenchBot's ground truths leaves out the scene's own
     (unless ``class_prior_exclude`` names another), so the map is never scored with its own class counts."""
     if config.class_prior == "none" or ground_truth is None or config.class_prior_exclude:
