@@ -49,13 +49,14 @@ _COSMETIC = ("progress", "resume")
 
 def config_hash(cfg: DictConfig) -> str:
     """A short hash of the job's resolved config, without the keys that do not change results, and of the
-    contents of the detector's weights and calibration (``semmap.detection.model_files``): retraining the
+    contents of the detector's weights, calibration and class counts (``semmap.detection.model_files``): retraining the
     bundled weights changes it, so a resumed sweep reruns the jobs that used the old ones."""
     plain = OmegaConf.to_container(cfg, resolve=True)
     for key in _COSMETIC:
         plain.pop(key, None)
     detector = plain.get("detector") or {}
-    files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""))
+    files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""),
+                        str(detector.get("class_prior") or "none"))
     if files:
         plain["_model_files"] = {str(f): _file_digest(f) for f in files}
     return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()[:16]

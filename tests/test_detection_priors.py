@@ -42,9 +42,8 @@ def test_the_benchbot_prior_leaves_the_excluded_environment_out():
             counts.update(gt.classes)
     expected = np.array([counts[c] for c in OBJECT_CLASSES], float) + SMOOTHING
     np.testing.assert_allclose(without, expected / expected.sum())
-    chair = OBJECT_CLASSES.index("chair")
     assert own["chair"] > 0 and not np.allclose(everything, without)
-    assert everything.min() > 0 and without[CAKE] < without[chair]   # smoothed: nothing ruled out
+    assert everything.min() > 0 and without[CAKE] < without[CHAIR]   # smoothed: nothing ruled out
 
 
 def test_bundled_training_counts_are_those_of_the_training_layouts():

@@ -24,18 +24,24 @@ __all__ = ["CLASS_LIST", "DETECTORS", "Detector", "DetectorConfig", "MaskNoiseCo
 LEARNED = ("geometric", "bev", "votenet")
 
 
-def model_files(name: str, weights: str = "") -> list[Path]:
+def model_files(name: str, weights: str = "", class_prior: str = "none") -> list[Path]:
     """The files detector ``name``'s results depend on beyond its config: its weights (``weights``, or the
-    bundled ones) and its bundled calibration, where it has them. A resumed sweep hashes their contents with
-    the config, so retrained weights rerun the jobs that used the old ones."""
+    bundled ones), its bundled calibration, where it has them, and with a ``class_prior`` the training
+    rooms' class counts. A resumed sweep hashes their contents with the config, so retrained weights (or
+    recounted layouts) rerun the jobs that used the old ones."""
     from semmap.detection.calibration import bundled_calibration_path
+    from semmap.detection.priors import training_counts_path
 
     files = []
     if name in LEARNED:
         module = importlib.import_module(f"semmap.detection.{name}")
         files.append(Path(weights) if weights else module.bundled_weights_path())
     calibration = bundled_calibration_path(name)
-    return files + ([calibration] if calibration.is_file() else [])
+    if calibration.is_file():
+        files.append(calibration)
+    if class_prior != "none":
+        files.append(training_counts_path())
+    return files
 
 
 class _NoDetector(Detector):
