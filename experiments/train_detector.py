@@ -46,11 +46,11 @@ from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, finalise
 from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevModel, BevNet, Detections, bundled_weights_path,
                                   detect_objects, encode_targets, make_grid, rasterise, raw_scores)
 from semmap.evaluation.omq import score_map
-from semmap.sources.synthetic.random_scene import random_ground_truth
+from semmap.sources.synthetic.random_scene import parse_room_config, random_ground_truth
 from semmap.types import GroundTruthMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_geometric import parse_seeds, room_map  # noqa: E402  (experiments/ is not a package)
+from train_geometric import layout_text, parse_seeds, room_map  # noqa: E402  (experiments/ is not a package)
 
 log = logging.getLogger("train_detector")
 
@@ -75,8 +75,8 @@ class Room:
 
 def load_room(seed: int, args) -> Room:
     """Room ``seed``'s map (``room_map``: cached or rendered) and its ground truth, the unseen objects marked."""
-    points, colors, _ = room_map(seed, args.cache, args.frame_step)
-    gt = random_ground_truth(seed)
+    points, colors, _ = room_map(seed, args.cache, args.frame_step, args.layout)
+    gt = random_ground_truth(seed, args.layout)
     lo, hi = gt.centroids - gt.extents / 2 - 0.02, gt.centroids + gt.extents / 2 + 0.02
     seen = np.array([np.count_nonzero(np.all((points >= a) & (points <= b), axis=1)) >= args.min_gt_points
                      for a, b in zip(lo, hi)], bool).reshape(len(gt))
@@ -206,6 +206,8 @@ def add_room_arguments(parser: argparse.ArgumentParser, out: Path) -> None:
     parser.add_argument("--out", type=Path, default=out)
     parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame (rooms not cached)")
     parser.add_argument("--min-gt-points", type=int, default=10)
+    parser.add_argument("--layout", action="append", default=[], metavar="KEY=VALUE",
+                        help="a RandomRoomConfig field for the random rooms (repeatable; default: the defaults)")
 
 
 def start_run(parser: argparse.ArgumentParser, argv: list[str] | None, script: str,
@@ -218,6 +220,10 @@ def start_run(parser: argparse.ArgumentParser, argv: list[str] | None, script: s
     train_s, val_s, held_s = set(args.train_seeds), set(args.val_seeds), set(args.held_seeds)
     if train_s & (val_s | held_s) or val_s & held_s:
         parser.error("train, validation and held-out seeds overlap")
+    try:
+        args.layout = parse_room_config(args.layout)
+    except ValueError as err:
+        parser.error(str(err))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     log_path = args.out.with_name(f"{args.out.stem}_train.log")
     mode = "a" if append_log and getattr(args, append_log) else "w"
@@ -382,8 +388,8 @@ run is `{log_path.name}`.
   rooms), validation seeds {va[0]}-{va[-1]} ({s['val_rooms']} rooms: calibration and threshold), held-out seeds
   {he[0]}-{he[-1]} ({s['held_rooms']} rooms: these numbers only). Maps from `train_geometric.room_map` (active path,
   noisy Kinect-like sensor at 320x240 lifted at stride 1, one frame in {args.frame_step} fused with ground-truth
-  poses into a 2 cm `WorldMap`, cached under `{args.cache}`). GT objects with fewer than {args.min_gt_points} map
-  points in their box are not targets.
+  poses into a 2 cm `WorldMap`, cached under `{args.cache}`; layouts {layout_text(args.layout)}). GT objects with
+  fewer than {args.min_gt_points} map points in their box are not targets.
 - Input: {len(CHANNELS)} channels on a {CELL * 100:.0f} cm grid (`semmap.detection.bev.CHANNELS`). Network:
   `BevNet`, widths {list(BevNet().widths)}, {sum(p.numel() for p in BevNet().parameters()):,} parameters, stored in
   float16.

@@ -4,8 +4,10 @@ For every layout seed a random room (``semmap.sources.synthetic.random_scene``) 
 path with the Kinect-like noisy sensor and fused with ground-truth poses into a ``WorldMap``, as the pipeline
 would: every ``--frame-step``-th frame. To save time the camera renders at 320x240 (half focal length) and the
 map lifts every pixel (``stride=1``), which gives the same pixel rays as the pipeline's 640x480 at stride 2.
-Each map is cached as ``<cache>/random_v<LAYOUT_VERSION>_<seed>.npz`` (points, colours), so reruns only retrain
-and a change of the random layouts never reads a stale map.
+Each map is cached as ``<cache>/random_<layout_key>_<seed>.npz`` (points, colours; ``v<LAYOUT_VERSION>`` for the
+default layouts, a digest appended for others), so reruns only retrain and a change of the random layouts never
+reads a stale map. ``--layout KEY=VALUE`` (repeatable) sets a field of ``RandomRoomConfig`` for the training
+and held-out rooms alike, e.g. ``--layout benchbot_class_share=0.5``.
 
 The rooms' clouds go through exactly ``detect``'s segmentation (``semmap.detection.geometric.segment``); each
 cluster is labelled with the class of the GT box its cuboid overlaps most (3D IoU above ``--label-iou``), else
@@ -38,7 +40,8 @@ from semmap.evaluation.omq import box_overlaps
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
-from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, random_ground_truth
+from semmap.sources.synthetic.random_scene import (RandomRoomConfig, layout_key, parse_room_config,
+                                                   random_ground_truth)
 from semmap.sources.synthetic.render import SensorConfig
 
 log = logging.getLogger("train_geometric")
@@ -59,16 +62,18 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def room_map(seed: int, cache: Path, frame_step: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """The fused map points and colours of random room ``seed`` (rendered once, then read from ``cache``), and
-    the seconds spent rendering and fusing it now (0 when it came from the cache)."""
-    file = cache / f"random_v{LAYOUT_VERSION}_{seed:05d}.npz"
+def room_map(seed: int, cache: Path, frame_step: int,
+             layout: RandomRoomConfig | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """The fused map points and colours of random room ``seed`` of ``layout`` (rendered once, then read from
+    ``cache``), and the seconds spent rendering and fusing it now (0 when it came from the cache)."""
+    layout = layout or RandomRoomConfig()
+    file = cache / f"random_{layout_key(layout)}_{seed:05d}.npz"
     if file.exists():
         with np.load(file) as data:
             return data["points"].astype(float), data["colors"].astype(float) / 255.0, 0.0
     start = time.perf_counter()
-    source = open_source(SceneSpec(name=f"random_{seed}", kind="random", layout_seed=seed), sensor=HALF_SENSOR,
-                         seed=seed)
+    source = open_source(SceneSpec(name=f"random_{seed}", kind="random", layout_seed=seed, random_room=layout),
+                         sensor=HALF_SENSOR, seed=seed)
     world = WorldMap(MappingConfig(stride=1))
     for i in range(0, source.n_frames, frame_step):
         frame = source.frame(i)
@@ -97,8 +102,8 @@ class Room:
 
 def room_candidates(seed: int, args) -> Room:
     """Segment random room ``seed`` as ``detect`` does and label each candidate by the GT box it overlaps most."""
-    points, colors, render_s = room_map(seed, args.cache, args.frame_step)
-    gt = random_ground_truth(seed)
+    points, colors, render_s = room_map(seed, args.cache, args.frame_step, args.layout)
+    gt = random_ground_truth(seed, args.layout)
     seg = segment(points, colors, args.min_points, args.bound_percentile, seed=0)
     labels = np.full(len(seg), CLASSIFIER_LABELS.index(NON_OBJECT))
     best_gt_iou = np.zeros(len(gt))
@@ -117,7 +122,7 @@ def collect(seeds: list[int], args, desc: str) -> list[Room]:
     return [room_candidates(seed, args) for seed in tqdm(seeds, desc=desc, unit="room", disable=args.no_progress)]
 
 
-def held_out_omq(rooms: list[Room], clf) -> dict:
+def held_out_omq(rooms: list[Room], clf, layout: RandomRoomConfig) -> dict:
     """OMQ of ``detect``'s output (selection included) on the held-out random rooms, summed over rooms."""
     from semmap.detection.base import DetectorConfig, finalise
     from semmap.detection.geometric import Segmentation, select_candidates
@@ -125,7 +130,7 @@ def held_out_omq(rooms: list[Room], clf) -> dict:
 
     omqs, tp, fp, fn = [], 0, 0, 0
     for room in rooms:
-        gt = random_ground_truth(room.seed)
+        gt = random_ground_truth(room.seed, layout)
         probs = clf.probabilities(room.features)
         seg = Segmentation(None, (None,) * len(room.labels), room.centroids, room.extents, room.features,
                            room.parent, room.role)
@@ -215,7 +220,7 @@ def bench(args) -> None:
     """Time structure removal and grid clustering against Open3D DBSCAN on one cached room."""
     import open3d as o3d
 
-    points, colors, _ = room_map(args.train_seeds[0], args.cache, args.frame_step)
+    points, colors, _ = room_map(args.train_seeds[0], args.cache, args.frame_step, args.layout)
     start = time.perf_counter()
     structure = find_structure(points)
     t_struct = time.perf_counter() - start
@@ -245,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
     parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))
     parser.add_argument("--out", type=Path, default=bundled_weights_path())
+    parser.add_argument("--layout", action="append", default=[], metavar="KEY=VALUE",
+                        help="a RandomRoomConfig field for the random rooms (repeatable; default: the defaults)")
     parser.add_argument("--frame-step", type=int, default=3, help="fuse every n-th frame of the active path")
     parser.add_argument("--label-iou", type=float, default=0.15)
     parser.add_argument("--min-points", type=int, default=30)
@@ -264,6 +271,10 @@ def main(argv: list[str] | None = None) -> int:
                         stream=sys.stderr)
     if set(args.train_seeds) & set(args.held_seeds):
         parser.error("train and held-out seeds overlap")
+    try:
+        args.layout = parse_room_config(args.layout)
+    except ValueError as err:
+        parser.error(str(err))
     if args.bench:
         bench(args)
         return 0
@@ -298,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         "held_accuracy_objects": acc_obj, "held_object_vs_not_accuracy": is_obj_acc, "temperature": temperature,
         "held_nll_t1": nll_of(raw_clf.probabilities(x_he), y_he), "held_nll": nll_of(p_he, y_he),
         "held_gt_found": sum(r.stats["gt_found"] for r in held), "held_gt": sum(r.stats["gt"] for r in held),
-        **held_out_omq(held, clf), "data_s": round(t_data), "train_s": round(t_train),
+        **held_out_omq(held, clf, args.layout), "data_s": round(t_data), "train_s": round(t_train),
         "render_s": round(sum(r.stats["render_s"] for r in train + held)),
         "rendered_rooms": sum(r.stats["render_s"] > 0 for r in train + held),
     }
@@ -315,6 +326,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def layout_text(layout: RandomRoomConfig) -> str:
+    """The random layouts' settings for a note: the fields that differ from the defaults."""
+    default = RandomRoomConfig()
+    changed = [f"{k}={v}" for k, v in vars(layout).items() if getattr(default, k) != v]
+    key = layout_key(layout)
+    return f"`{key}`, the default ranges" if not changed else f"`{key}`, the defaults but " + ", ".join(changed)
+
+
 def render_note(args, argv, summary: dict, table: str) -> str:
     """The ``.md`` note written beside the weights."""
     command = " ".join(["python experiments/train_geometric.py", *(argv if argv is not None else sys.argv[1:])])
@@ -329,6 +348,7 @@ Made by `{command}` (`experiments/train_geometric.py`, {s['data_s'] + s['train_s
   ({s['train_rooms']} rooms), held-out seeds {he[0]}-{he[-1]} ({s['held_rooms']} rooms). Active path, noisy
   Kinect-like sensor at 320x240 lifted at stride 1 (the rays of 640x480 at stride 2), one frame in
   {args.frame_step} fused with ground-truth poses into a 2 cm `WorldMap` (maps cached under `{args.cache}`).
+  Layouts: {layout_text(args.layout)}.
 - Segmentation: `semmap.detection.geometric.segment`, the code `detect` runs (min_points {args.min_points},
   bound_percentile {args.bound_percentile}). A candidate's label is the class of the GT box its cuboid overlaps
   most at 3D IoU > {args.label_iou}, else "not an object".

@@ -17,7 +17,8 @@ from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene, render_job, render_random_scenes
 from semmap.sources.synthetic.paths import FloorView, FreeSpace, PathConfig, base_from_pose
-from semmap.sources.synthetic.random_scene import FURNITURE, random_ground_truth
+from semmap.sources.synthetic.random_scene import (FURNITURE, RandomRoomConfig, benchbot_class_frequencies,
+                                                   layout_key, parse_room_config, random_ground_truth)
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.sources.synthetic.scene import (
     KIND_CLUTTER, KIND_OBJECT, KIND_SUPPORT, WALL_MOUNTABLE, build_scene, floating_objects,
@@ -330,6 +331,15 @@ def test_reader_rejects_truncated_or_wrongly_sized_images(tmp_path, rendered, da
         seq.frame(1)
 
 
+def test_render_config_is_typed_so_random_layout_fields_can_be_overridden():
+    job = compose_config("render", ["scene=random", "scene.layout_seed=4", "scene.random_room.max_small=28",
+                                    "scene.random_room.benchbot_class_share=0.5"], RenderJob)
+    assert job.scene.random_room == RandomRoomConfig(max_small=28, benchbot_class_share=0.5)
+    assert job.out == "outputs/scenes/random_4_active"
+    with pytest.raises(InputError, match="max_small"):
+        compose_config("render", ["scene=random", "scene.random_room.max_small=many"], RenderJob)
+
+
 def test_unknown_scene_option_names_the_options():
     with pytest.raises(InputError) as err:
         compose_config("render", ["scene=nowhere"], RenderJob)
@@ -377,6 +387,37 @@ def test_random_rooms_push_chairs_in_at_tables_and_keep_other_furniture_apart():
                     tucked += pair == {"chair", "table"}
                     other += [] if pair == {"chair", "table"} else [(room.environment.key, *sorted(pair))]
     assert tucked >= 20 and other == []
+
+
+def test_benchbot_class_share_moves_the_class_mix_towards_benchbots_and_only_when_set():
+    """At share 0 a seed gives the default layout; at share 1 only classes BenchBot's ground truths hold are
+    drawn; half way the common BenchBot classes take a share between the uniform draws' and BenchBot's."""
+    common = {"chair", "bowl", "potted plant", "book", "table", "cup", "bottle"}
+    bench = benchbot_class_frequencies()
+    assert abs(sum(bench.values()) - 1.0) < 1e-9 and sum(bench[c] for c in common) > 0.7
+
+    def classes(share):
+        config = RandomRoomConfig(benchbot_class_share=share)
+        return [c for s in range(60) for c in random_ground_truth(s, config).classes]
+
+    same = random_ground_truth(7, RandomRoomConfig(benchbot_class_share=0.0))
+    assert same.classes == random_ground_truth(7).classes
+    uniform, half, full = (np.mean([c in common for c in classes(x)]) for x in (0.0, 0.5, 1.0))
+    assert uniform < 0.4 < half < full
+    assert {c for c in classes(1.0)} <= {c for c, f in bench.items() if f > 0}
+
+
+def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused():
+    assert layout_key() == layout_key(RandomRoomConfig()) == "v3"
+    mixed = parse_room_config(["benchbot_class_share=0.5", "max_small=28", "tuck_depth=[0.2, 0.4]"])
+    assert mixed == RandomRoomConfig(benchbot_class_share=0.5, max_small=28, tuck_depth=(0.2, 0.4))
+    assert layout_key(mixed).startswith("v3-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
+    with pytest.raises(ValueError, match="colour_share"):
+        parse_room_config(["colour_share=1"])
+    with pytest.raises(ValueError, match="benchbot_class_share"):
+        RandomRoomConfig(benchbot_class_share=1.5)
+    with pytest.raises(ValueError, match="min_"):
+        RandomRoomConfig(min_small=9, max_small=3)
 
 
 def test_random_room_renders_like_a_twin(tmp_path):

@@ -17,6 +17,7 @@ import numpy as np
 import open3d as o3d
 from tqdm import tqdm
 
+from semmap.config import register_schema
 from semmap.geometry import back_project, voxel_downsample
 from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
@@ -40,6 +41,11 @@ class RenderJob:
     seed: int = 0
     #: Output sequence folder.
     out: str = "outputs/scenes/miniroom_1"
+
+
+#: ``conf/render.yaml`` starts from this schema, so every field (``scene.random_room.max_small=28``) can be
+#: overridden on the command line.
+register_schema("render_schema", RenderJob)
 
 
 def scene_ground_truth(spec: SceneSpec) -> GroundTruthMap:

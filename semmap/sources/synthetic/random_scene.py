@@ -9,11 +9,21 @@ cover the per-class statistics of BenchBot's ground truths (low chairs, stools, 
 TVs, plants and basins above the floor), which version 1 never drew. Version 3 (2026-12-15) pushes chairs in
 at tables, their boxes overlapping the table's footprint: 15 of the 57 chairs in BenchBot's ground truths do,
 and version 2 kept every piece of furniture apart. No twin layout is reused.
+
+Every class is about equally likely by default. ``benchbot_class_share`` draws that share of the furniture and
+of the small objects from the class frequencies of BenchBot's bundled ground truths instead (chairs, bowls,
+plants, books, tables, cups and bottles are 73 % of their objects), and the count ranges can be raised towards
+BenchBot's density (a miniroom holds 16-19 objects in 16 m2); both change what a seed gives only when set.
+``layout_key`` names a configuration, so caches of rendered rooms never mix two of them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from collections import Counter
+from dataclasses import asdict, dataclass, fields
+from functools import lru_cache
 
 import numpy as np
 
@@ -56,6 +66,61 @@ class RandomRoomConfig:
     tucked_share: float = 0.6
     max_tucked: int = 4
     tuck_depth: tuple[float, float] = (0.1, 0.5)
+    #: Share of class draws (furniture and small objects alike) that follow the class frequencies of the bundled
+    #: BenchBot ground truths instead of drawing every class equally often (0: the uniform draws of version 3).
+    benchbot_class_share: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tuck_depth", tuple(self.tuck_depth))   # Hydra hands lists; keys compare tuples
+        if not 0.0 <= self.benchbot_class_share <= 1.0:
+            raise ValueError(f"random_room.benchbot_class_share must lie in [0, 1], got {self.benchbot_class_share}")
+        if self.min_furniture > self.max_furniture or self.min_small > self.max_small:
+            raise ValueError("random_room: a min_* count exceeds its max_*")
+
+
+def parse_room_config(items: list[str]) -> RandomRoomConfig:
+    """A ``RandomRoomConfig`` from ``KEY=VALUE`` strings (the training scripts' ``--layout``), values as JSON."""
+    known = {f.name: f for f in fields(RandomRoomConfig)}
+    values = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in known:
+            raise ValueError(f"--layout {item!r}: expected KEY=VALUE with KEY one of {sorted(known)}")
+        parsed = json.loads(value)
+        values[key] = tuple(parsed) if isinstance(parsed, list) else parsed
+    return RandomRoomConfig(**values)
+
+
+def layout_key(config: RandomRoomConfig | None = None) -> str:
+    """``v<LAYOUT_VERSION>`` for the default ranges, with a digest of the fields appended for any other: the
+    name of what a seed gives, for cache file names."""
+    config = config or RandomRoomConfig()
+    if config == RandomRoomConfig():
+        return f"v{LAYOUT_VERSION}"
+    digest = hashlib.sha1(json.dumps(asdict(config), sort_keys=True).encode()).hexdigest()[:8]
+    return f"v{LAYOUT_VERSION}-{digest}"
+
+
+@lru_cache(maxsize=1)
+def benchbot_class_frequencies() -> dict[str, float]:
+    """Each class's share of the objects in the bundled BenchBot ground truths (all ten environments)."""
+    from semmap.io.benchbot import load_ground_truths
+
+    counts: Counter[str] = Counter()
+    for gt in load_ground_truths().values():
+        counts.update(gt.synonyms.get(c, c) for c in gt.classes)
+    total = sum(counts.values())
+    return {name: counts[name] / total for name in DEFAULT_CLASS_LIST[:-1]}
+
+
+def _class_draw(rng: np.random.Generator, classes: tuple[str, ...], n: int | None, share: float):
+    """``n`` classes (one when ``None``) drawn from ``classes``: uniformly, or with ``share`` of the mass on
+    BenchBot's frequencies. At share 0 the draw is numpy's unweighted one, so version 3 seeds are unchanged."""
+    if share == 0.0:
+        return rng.choice(classes) if n is None else rng.choice(classes, n)
+    freq = np.array([benchbot_class_frequencies()[c] for c in classes])
+    p = (1.0 - share) / len(classes) + share * freq / freq.sum()
+    return rng.choice(classes, n, p=p / p.sum())
 
 
 def _free(box_lo, box_hi, placed, pad) -> bool:
@@ -125,7 +190,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
 
     raised = []                                   # furniture-class objects that stand on a top, placed below
     for _ in range(int(rng.integers(config.min_furniture, config.max_furniture + 1))):
-        cls = str(rng.choice(FURNITURE))
+        cls = str(_class_draw(rng, FURNITURE, None, config.benchbot_class_share))
         ext = typical_extent(cls, rng)
         if rng.random() < 0.5:  # swap footprint axes
             ext = ext[[1, 0, 2]]
@@ -136,7 +201,8 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
         elif place(cls, ext, 0.0, lo + 0.05, hi - 0.05) and cls == "table" and rng.random() < config.tucked_share:
             tuck_chairs(placed[-1])
     tops = [(c, e) for c, e, k in zip(centroids, extents, classes) if k in ("table", "sink") and e[2] < 1.2]
-    smalls = [(str(c), None) for c in rng.choice(SMALL, int(rng.integers(config.min_small, config.max_small + 1)))]
+    n_small = int(rng.integers(config.min_small, config.max_small + 1))
+    smalls = [(str(c), None) for c in _class_draw(rng, SMALL, n_small, config.benchbot_class_share)]
     for cls, ext in raised + smalls:
         ext = typical_extent(cls, rng) if ext is None else ext
         r = rng.random()
