@@ -332,9 +332,9 @@ def test_reader_rejects_truncated_or_wrongly_sized_images(tmp_path, rendered, da
 
 
 def test_render_config_is_typed_so_random_layout_fields_can_be_overridden():
-    job = compose_config("render", ["scene=random", "scene.layout_seed=4", "scene.random_room.max_small=28",
-                                    "scene.random_room.benchbot_class_share=0.5"], RenderJob)
-    assert job.scene.random_room == RandomRoomConfig(max_small=28, benchbot_class_share=0.5)
+    job = compose_config("render", ["scene=random", "scene.layout_seed=4", "scene.random_room.max_small=20",
+                                    "scene.random_room.benchbot_class_share=0.25"], RenderJob)
+    assert job.scene.random_room == RandomRoomConfig(max_small=20, benchbot_class_share=0.25)
     assert job.out == "outputs/scenes/random_4_active"
     with pytest.raises(InputError, match="max_small"):
         compose_config("render", ["scene=random", "scene.random_room.max_small=many"], RenderJob)
@@ -389,9 +389,9 @@ def test_random_rooms_push_chairs_in_at_tables_and_keep_other_furniture_apart():
     assert tucked >= 20 and other == []
 
 
-def test_benchbot_class_share_moves_the_class_mix_towards_benchbots_and_only_when_set():
-    """At share 0 a seed gives the default layout; at share 1 only classes BenchBot's ground truths hold are
-    drawn; half way the common BenchBot classes take a share between the uniform draws' and BenchBot's."""
+def test_benchbot_class_share_moves_the_class_mix_towards_benchbots():
+    """At share 1 only classes BenchBot's ground truths hold are drawn; the default (half) gives the common
+    BenchBot classes a share between the uniform draws' and BenchBot's."""
     common = {"chair", "bowl", "potted plant", "book", "table", "cup", "bottle"}
     bench = benchbot_class_frequencies()
     assert abs(sum(bench.values()) - 1.0) < 1e-9 and sum(bench[c] for c in common) > 0.7
@@ -400,18 +400,27 @@ def test_benchbot_class_share_moves_the_class_mix_towards_benchbots_and_only_whe
         config = RandomRoomConfig(benchbot_class_share=share)
         return [c for s in range(60) for c in random_ground_truth(s, config).classes]
 
-    same = random_ground_truth(7, RandomRoomConfig(benchbot_class_share=0.0))
-    assert same.classes == random_ground_truth(7).classes
     uniform, half, full = (np.mean([c in common for c in classes(x)]) for x in (0.0, 0.5, 1.0))
     assert uniform < 0.4 < half < full
+    assert RandomRoomConfig().benchbot_class_share == 0.5
     assert {c for c in classes(1.0)} <= {c for c, f in bench.items() if f > 0}
 
 
+def test_version_3_layouts_are_reproduced_seed_for_seed_by_its_settings():
+    """The uniform draws and version 3's count ranges give the rooms the version 3 weights were trained on
+    (seed 1000's classes as version 3 drew them)."""
+    v3 = RandomRoomConfig(benchbot_class_share=0.0, min_furniture=4, max_furniture=10, min_small=6, max_small=16)
+    assert random_ground_truth(1000, v3).classes == (
+        "sink", "oven", "chair", "toilet", "refrigerator", "banana", "cup", "cell phone", "wine glass", "banana",
+        "wine glass")
+    assert len(random_ground_truth(1000)) > len(random_ground_truth(1000, v3))
+
+
 def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused():
-    assert layout_key() == layout_key(RandomRoomConfig()) == "v3"
+    assert layout_key() == layout_key(RandomRoomConfig()) == "v4"
     mixed = parse_room_config(["benchbot_class_share=0.5", "max_small=28", "tuck_depth=[0.2, 0.4]"])
     assert mixed == RandomRoomConfig(benchbot_class_share=0.5, max_small=28, tuck_depth=(0.2, 0.4))
-    assert layout_key(mixed).startswith("v3-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
+    assert layout_key(mixed).startswith("v4-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
     with pytest.raises(ValueError, match="colour_share"):
         parse_room_config(["colour_share=1"])
     with pytest.raises(ValueError, match="benchbot_class_share"):

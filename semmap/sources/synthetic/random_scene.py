@@ -8,13 +8,12 @@ supports from the scene dresser, as in the twins. Version 2 (2026-12-14) widened
 cover the per-class statistics of BenchBot's ground truths (low chairs, stools, coffee tables and toilet bowls;
 TVs, plants and basins above the floor), which version 1 never drew. Version 3 (2026-12-15) pushes chairs in
 at tables, their boxes overlapping the table's footprint: 15 of the 57 chairs in BenchBot's ground truths do,
-and version 2 kept every piece of furniture apart. No twin layout is reused.
-
-Every class is about equally likely by default. ``benchbot_class_share`` draws that share of the furniture and
-of the small objects from the class frequencies of BenchBot's bundled ground truths instead (chairs, bowls,
-plants, books, tables, cups and bottles are 73 % of their objects), and the count ranges can be raised towards
-BenchBot's density (a miniroom holds 16-19 objects in 16 m2); both change what a seed gives only when set.
-``layout_key`` names a configuration, so caches of rendered rooms never mix two of them.
+and version 2 kept every piece of furniture apart. Version 4 (2026-12-15) draws half of the classes from the
+class frequencies of BenchBot's bundled ground truths instead of uniformly (``benchbot_class_share``: there
+chairs, bowls, plants, books, tables, cups and bottles are 73 % of the objects) and puts more objects in a room
+(6-14 pieces of furniture and 12-28 small objects instead of 4-10 and 6-16: a BenchBot miniroom holds 16-19
+objects in 16 m2). ``benchbot_class_share=0`` with the old count ranges gives version 3's layouts seed for seed.
+No twin layout is reused. ``layout_key`` names a configuration, so caches of rendered rooms never mix two.
 """
 
 from __future__ import annotations
@@ -41,7 +40,7 @@ TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "ba
 #: Furniture classes that may stand on a top instead of the floor (BenchBot's TVs and most of its plants do).
 RAISED = ("tv", "potted plant")
 #: Bumped whenever the layouts a seed gives change, so caches of rendered rooms are keyed by it.
-LAYOUT_VERSION = 3
+LAYOUT_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -52,11 +51,11 @@ class RandomRoomConfig:
     min_side: float = 3.5
     max_side: float = 8.0
     #: Furniture count per room.
-    min_furniture: int = 4
-    max_furniture: int = 10
+    min_furniture: int = 6
+    max_furniture: int = 14
     #: Small objects per room (on furniture, at counter height, or on the floor).
-    min_small: int = 6
-    max_small: int = 16
+    min_small: int = 12
+    max_small: int = 28
     #: Share of small objects placed at counter/shelf height with nothing below (the dresser adds supports).
     floating_share: float = 0.3
     #: Share of TVs and potted plants under 0.8 m that stand on a table top or at counter height, not the floor.
@@ -68,7 +67,7 @@ class RandomRoomConfig:
     tuck_depth: tuple[float, float] = (0.1, 0.5)
     #: Share of class draws (furniture and small objects alike) that follow the class frequencies of the bundled
     #: BenchBot ground truths instead of drawing every class equally often (0: the uniform draws of version 3).
-    benchbot_class_share: float = 0.0
+    benchbot_class_share: float = 0.5
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tuck_depth", tuple(self.tuck_depth))   # Hydra hands lists; keys compare tuples
