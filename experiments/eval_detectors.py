@@ -20,8 +20,8 @@ re-running skips finished jobs and failed jobs are marked:
 The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and registration, with each
 detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and lift2d
 plus the final detect). Then every detector that needs no renderer masks (``lift2d`` on the sequence's
-bundled YOLO boxes) runs on the real TUM cabinet with ground-truth poses, and the IoU of its best box with
-the measured cabinet cuboid is reported (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
+bundled YOLO boxes) runs on the real TUM cabinet with ground-truth poses and the ``detector.*`` overrides given
+(other weights, a class prior), and the IoU of its best box with the measured cabinet cuboid is reported (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
 """
 
 from __future__ import annotations
@@ -109,13 +109,21 @@ def breakdown(root: Path, runs: pd.DataFrame, registration: str | None = None) -
     return table.reset_index().sort_values(["registration", "family", "omq"], ascending=[True, False, False])
 
 
-def tum_iou(out: Path, detectors: list[str]) -> pd.DataFrame:
+def tum_overrides(overrides: list[str]) -> list[str]:
+    """The extra overrides that also apply on the TUM cabinet: the detector's (``detector.weights=...``), not the
+    synthetic scenes' path, sensor or frame settings."""
+    return [o for o in overrides if o.startswith("detector.")]
+
+
+def tum_iou(out: Path, detectors: list[str], overrides: list[str]) -> pd.DataFrame:
+    """Each detector on the real TUM cabinet with ground-truth poses and ``overrides`` (``tum_overrides``): its
+    box count and the best box's IoU with the measured cuboid."""
     centroid, extent, _ = load_cabinet_cuboid()
     rows = []
     for detector in detectors:
         run_dir = out / f"tum_{detector}"
-        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}", *TUM[detector], *QUIET],
-                      run_dir, check=False)
+        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}", *TUM[detector],
+                       *tum_overrides(overrides), *QUIET], run_dir, check=False)
         if proc.returncode:
             rows.append({"detector": detector, "status": "failed", "error": proc.stderr.strip()[-300:]})
             continue
@@ -202,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                  "perfect. The omq_true_* columns keep the assignment and make one thing perfect: every match's "
                  "label (probability 1), every match's box (IoU 1), or the false positives (free).", "",
                  markdown(pd.concat(losses, ignore_index=True))]
-    tum = None if args.table_only else tum_iou(out, [d for d in args.detectors if d in TUM])
+    tum = None if args.table_only else tum_iou(out, [d for d in args.detectors if d in TUM], args.overrides)
     if tum is not None and len(tum):
         text += ["", "## Real TUM cabinet (ground-truth poses): best box IoU with the measured cuboid", "",
                  markdown(tum)]

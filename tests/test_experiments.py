@@ -74,6 +74,13 @@ def _script(name: str):
     return module
 
 
+def test_eval_detectors_gives_the_tum_runs_the_detector_overrides_and_no_scene_ones():
+    overrides = ["detector.weights=/tmp/w.pt", "path=explore", "sensor.noise.enabled=false",
+                 "detector.class_prior=benchbot", "seed=3"]
+    assert _script("eval_detectors").tum_overrides(overrides) == ["detector.weights=/tmp/w.pt",
+                                                                   "detector.class_prior=benchbot"]
+
+
 def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_path):
     from conftest import gt_doc, one_hot, results_doc
     from semmap.evaluation.omq import loss_breakdown, score_map
