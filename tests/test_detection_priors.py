@@ -58,16 +58,30 @@ def test_finalise_moves_calibrated_probabilities_to_the_benchbot_prior_and_one_h
     scores = np.zeros((1, len(OBJECT_CLASSES)))
     scores[0, [CHAIR, CAKE]] = [0.35, 0.45]   # cake on top under the training rooms' prior
     boxes = np.zeros((1, 3)), np.ones((1, 3))
-    plain = finalise(DetectorConfig(labels="scores"), *boxes, scores)
-    shifted = finalise(DetectorConfig(labels="scores", class_prior="benchbot", class_prior_exclude="miniroom:1"),
-                       *boxes, scores)
+    plain = finalise(DetectorConfig(name="geometric", labels="scores"), *boxes, scores)
+    shifted = finalise(DetectorConfig(name="geometric", labels="scores", class_prior="benchbot",
+                                      class_prior_exclude="miniroom:1"), *boxes, scores)
     assert CLASS_LIST[plain.label_probs[0].argmax()] == "cake"
     assert CLASS_LIST[shifted.label_probs[0].argmax()] == "chair"   # BenchBot has chairs, no cakes
     assert shifted.label_probs[0].sum() == pytest.approx(0.8)
     np.testing.assert_allclose(shifted.label_probs[0, :len(OBJECT_CLASSES)],
-                               apply_class_prior(scores, "benchbot", "miniroom:1")[0])
-    one_hot = finalise(DetectorConfig(labels="one_hot", class_prior="benchbot"), *boxes, scores)
+                               apply_class_prior(scores, "benchbot", "geometric", "miniroom:1")[0])
+    one_hot = finalise(DetectorConfig(name="geometric", labels="one_hot", class_prior="benchbot"), *boxes, scores)
     assert CLASS_LIST[one_hot.label_probs[0].argmax()] == "chair"
+
+
+def test_each_detector_is_shifted_from_the_prior_it_was_fitted_under():
+    """geometric and bev were trained on the counted layouts; lift2d's calibration and votenet on rooms that
+    drew every class equally often, so their source prior is flat."""
+    probs = np.full((2, len(OBJECT_CLASSES)), 0.02)
+    flat = np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
+    for detector in ("lift2d", "votenet", "oracle"):
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", detector),
+                                   shift_prior(probs, benchbot_prior(), flat))
+    for detector in ("geometric", "bev"):
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", detector),
+                                   shift_prior(probs, benchbot_prior(), training_prior()))
+    assert not np.allclose(training_prior(), flat)
 
 
 def test_an_unknown_class_prior_is_rejected():

@@ -423,6 +423,8 @@ def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused(
     assert layout_key(mixed).startswith("v4-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
     with pytest.raises(ValueError, match="colour_share"):
         parse_room_config(["colour_share=1"])
+    with pytest.raises(ValueError, match="max_small"):
+        parse_room_config(["max_small=many"])
     with pytest.raises(ValueError, match="benchbot_class_share"):
         RandomRoomConfig(benchbot_class_share=1.5)
     with pytest.raises(ValueError, match="min_"):

@@ -171,7 +171,7 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
     centroids, extents = np.asarray(centroids).reshape(-1, 3)[keep], np.asarray(extents).reshape(-1, 3)[keep]
     scores, support = scores[keep], support[keep]
     if config.labels == "one_hot":
-        top = apply_class_prior(scores, config.class_prior, config.class_prior_exclude).argmax(1)
+        top = apply_class_prior(scores, config.class_prior, config.name, config.class_prior_exclude).argmax(1)
         probs = np.zeros_like(scores)
         probs[np.arange(len(scores)), top] = config.one_hot_confidence
     elif config.labels == "calibrated" and calibration is not None:
@@ -179,7 +179,7 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
     else:
         probs = temper(scores, config.temperature)
     if config.labels != "one_hot":
-        probs = apply_class_prior(probs, config.class_prior, config.class_prior_exclude)
+        probs = apply_class_prior(probs, config.class_prior, config.name, config.class_prior_exclude)
     full = np.zeros((len(probs), len(CLASS_LIST)))
     full[:, :len(OBJECT_CLASSES)] = probs
     return ObjectMap(CLASS_LIST, centroids, extents, full)

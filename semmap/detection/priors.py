@@ -1,8 +1,8 @@
 """Class priors: correcting a detector's probabilities for how often each class occurs where it is used.
 
 The learned detectors and lift2d's calibration were fitted on random rooms
-(``semmap.sources.synthetic.random_scene``), where every class is about equally common (0.3-0.9 objects per
-room each). BenchBot's scenes are not like that: in its ten develop ground truths chairs, bowls, potted plants,
+(``semmap.sources.synthetic.random_scene``). Up to version 3 every class was about equally common there (0.3-0.9
+objects per room each); version 4 draws half of its classes from BenchBot's frequencies. BenchBot's scenes are not like that: in its ten develop ground truths chairs, bowls, potted plants,
 books, tables, cups and bottles are 73 % of the objects, and cakes, wine glasses, ovens, microwaves, forks,
 knives and cell phones never occur. A classifier's posterior carries the prior of its training set, so under
 a different prior the Bayes-optimal posterior is the old one times the ratio of the new prior to the old,
@@ -13,7 +13,8 @@ that to each object's class distribution and keeps its total mass, so the backgr
 the environment being mapped (``exclude``; the pipeline passes the run's own), so a twin's score never uses
 its own class counts. The training prior is counted once from the training layouts
 (``experiments/count_training_classes.py`` writes ``semmap/data/weights/training_class_counts.json``;
-a test recounts it). Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
+a test recounts it) for the detectors trained on those layouts (``COUNTED_DETECTORS``); lift2d's calibration and
+votenet were fitted on version 2 rooms, which drew every class equally often, so theirs is taken as flat. Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from semmap.detection.base import CLASS_PRIORS, OBJECT_CLASSES
 SMOOTHING = 0.5
 #: The random layout seeds the bundled ``geometric`` and ``bev`` weights were trained on.
 TRAINING_SEEDS = range(1000, 1300)
+#: The detectors whose bundled weights were trained on the counted layouts (``TRAINING_SEEDS``, current version).
+COUNTED_DETECTORS = ("geometric", "bev")
 
 
 def training_counts_path() -> Path:
@@ -84,10 +87,19 @@ def shift_prior(probs: np.ndarray, target: np.ndarray, source: np.ndarray) -> np
     return np.where(total > 0, weighted / np.where(total > 0, total, 1.0) * mass, 0.0)
 
 
-def apply_class_prior(probs: np.ndarray, name: str, exclude: str = "") -> np.ndarray:
-    """``probs`` under the class prior ``name`` (``CLASS_PRIORS``); ``none`` returns them as they are."""
+def source_prior(detector: str) -> np.ndarray:
+    """The class prior ``detector``'s bundled model was fitted under: the counted training layouts for
+    ``COUNTED_DETECTORS``, flat for the others (fitted on version 2 rooms, every class drawn equally often)."""
+    if detector in COUNTED_DETECTORS:
+        return training_prior()
+    return np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
+
+
+def apply_class_prior(probs: np.ndarray, name: str, detector: str, exclude: str = "") -> np.ndarray:
+    """``probs`` of ``detector`` under the class prior ``name`` (``CLASS_PRIORS``); ``none`` returns them as
+    they are."""
     if name == "none":
         return probs
     if name == "benchbot":
-        return shift_prior(probs, benchbot_prior(exclude), training_prior())
+        return shift_prior(probs, benchbot_prior(exclude), source_prior(detector))
     raise ValueError(f"detector.class_prior must be one of {CLASS_PRIORS}, got {name!r}")

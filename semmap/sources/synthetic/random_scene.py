@@ -85,7 +85,10 @@ def parse_room_config(items: list[str]) -> RandomRoomConfig:
         key, sep, value = item.partition("=")
         if not sep or key not in known:
             raise ValueError(f"--layout {item!r}: expected KEY=VALUE with KEY one of {sorted(known)}")
-        parsed = json.loads(value)
+        try:
+            parsed = json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(f"--layout {item!r}: the value of {key} is not a number or a JSON list") from None
         values[key] = tuple(parsed) if isinstance(parsed, list) else parsed
     return RandomRoomConfig(**values)
 
