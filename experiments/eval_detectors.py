@@ -21,7 +21,8 @@ The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and reg
 detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and lift2d
 plus the final detect). Then every detector that needs no renderer masks (``lift2d`` on the sequence's
 bundled YOLO boxes) runs on the real TUM cabinet with ground-truth poses and the ``detector.*`` overrides given
-(other weights, a class prior), and the IoU of its best box with the measured cabinet cuboid is reported (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
+(other weights, a class prior), and the IoU of its best box with the measured cabinet cuboid is reported
+(axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
 """
 
 from __future__ import annotations

@@ -88,8 +88,8 @@ class DetectorConfig:
     associate_voxel: float = 0.05
     #: ``geometric``, ``bev``, ``votenet``: path of the weights (empty: the bundled ones).
     weights: str = ""
-    #: ``benchbot``: each object's class probabilities are moved from the random training rooms' class prior
-    #: (every class about equally common) to that of BenchBot's develop ground truths, leaving out the mapped
+    #: ``benchbot``: each object's class probabilities are moved from the class prior the detector was fitted
+    #: under (its training rooms') to that of BenchBot's develop ground truths, leaving out the mapped
     #: environment's own (``semmap.detection.priors``); ``none`` keeps them as the detector gives them.
     class_prior: str = "none"
     #: The environment (``name:variant``) whose ground truth the ``benchbot`` prior leaves out; the pipeline sets

@@ -2,8 +2,9 @@
 
 The learned detectors and lift2d's calibration were fitted on random rooms
 (``semmap.sources.synthetic.random_scene``). Up to version 3 every class was about equally common there (0.3-0.9
-objects per room each); version 4 draws half of its classes from BenchBot's frequencies. BenchBot's scenes are not like that: in its ten develop ground truths chairs, bowls, potted plants,
-books, tables, cups and bottles are 73 % of the objects, and cakes, wine glasses, ovens, microwaves, forks,
+objects per room each); version 4 draws half of its classes from BenchBot's frequencies. BenchBot's scenes are
+far from flat: in its ten develop ground truths chairs, bowls, potted plants, books, tables, cups and bottles
+are 73 % of the objects, and cakes, wine glasses, ovens, microwaves, forks,
 knives and cell phones never occur. A classifier's posterior carries the prior of its training set, so under
 a different prior the Bayes-optimal posterior is the old one times the ratio of the new prior to the old,
 renormalised (label shift; Saerens, Latinne and Decaestecker, Neural Computation 2002). ``shift_prior`` does
@@ -13,8 +14,9 @@ that to each object's class distribution and keeps its total mass, so the backgr
 the environment being mapped (``exclude``; the pipeline passes the run's own), so a twin's score never uses
 its own class counts. The training prior is counted once from the training layouts
 (``experiments/count_training_classes.py`` writes ``semmap/data/weights/training_class_counts.json``;
-a test recounts it) for the detectors trained on those layouts (``COUNTED_DETECTORS``); lift2d's calibration and
-votenet were fitted on version 2 rooms, which drew every class equally often, so theirs is taken as flat. Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
+a test recounts it) for the detectors trained on those layouts (``COUNTED_DETECTORS``); lift2d's calibration
+and votenet were fitted on version 2 rooms, which drew every class equally often, so theirs is taken as flat.
+Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
 """
 
 from __future__ import annotations
@@ -68,13 +70,9 @@ def training_prior() -> np.ndarray:
 def benchbot_prior(exclude: str = "") -> np.ndarray:
     """The class prior of the bundled BenchBot ground truths, without the environment ``exclude``
     (``name:variant``, e.g. ``miniroom:1``; empty: all of them)."""
-    from semmap.io.benchbot import load_ground_truths
+    from semmap.io.benchbot import bundled_class_counts
 
-    counts: Counter[str] = Counter()
-    for key, gt in load_ground_truths().items():
-        if key != exclude:
-            counts.update(gt.synonyms.get(c, c) for c in gt.classes)
-    return _normalised(counts)
+    return _normalised(bundled_class_counts(exclude))
 
 
 def shift_prior(probs: np.ndarray, target: np.ndarray, source: np.ndarray) -> np.ndarray:

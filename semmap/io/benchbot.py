@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import numbers
+from collections import Counter
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -291,6 +292,16 @@ def load_ground_truths(path: str | Path | None = None) -> dict[str, GroundTruthM
     if not found:
         raise InputError(f"no '{GROUND_TRUTH_FORMAT}' files found", path=path)
     return found
+
+
+def bundled_class_counts(exclude: str = "") -> Counter[str]:
+    """Objects per class (synonyms resolved) in the bundled develop ground truths, without the environment
+    ``exclude`` (``name:variant``; empty: all of them)."""
+    counts: Counter[str] = Counter()
+    for key, gt in load_ground_truths().items():
+        if key != exclude:
+            counts.update(gt.synonyms.get(c, c) for c in gt.classes)
+    return counts
 
 
 # ---------------------------------------------------------------------------------------------- writers

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections import Counter
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 
@@ -79,7 +78,7 @@ class RandomRoomConfig:
 
 def parse_room_config(items: list[str]) -> RandomRoomConfig:
     """A ``RandomRoomConfig`` from ``KEY=VALUE`` strings (the training scripts' ``--layout``), values as JSON."""
-    known = {f.name: f for f in fields(RandomRoomConfig)}
+    known = {f.name for f in fields(RandomRoomConfig)}
     values = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -106,11 +105,9 @@ def layout_key(config: RandomRoomConfig | None = None) -> str:
 @lru_cache(maxsize=1)
 def benchbot_class_frequencies() -> dict[str, float]:
     """Each class's share of the objects in the bundled BenchBot ground truths (all ten environments)."""
-    from semmap.io.benchbot import load_ground_truths
+    from semmap.io.benchbot import bundled_class_counts
 
-    counts: Counter[str] = Counter()
-    for gt in load_ground_truths().values():
-        counts.update(gt.synonyms.get(c, c) for c in gt.classes)
+    counts = bundled_class_counts()
     total = sum(counts.values())
     return {name: counts[name] / total for name in DEFAULT_CLASS_LIST[:-1]}
 
