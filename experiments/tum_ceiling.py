@@ -100,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--voxel", type=float, default=0.015, help="registration voxel size, metres")
     parser.add_argument("--distance", type=float, default=0.03, help="ICP correspondence distance, metres")
     parser.add_argument("--max-depth", type=float, default=3.0)
+    parser.add_argument("--snap-planes", type=int, default=0,
+                        help="snap each keyframe's largest planes onto their fit (registration.snap_planes)")
     parser.add_argument("--graph-window", type=int, default=5,
                         help="the pose graph joins keyframes at most this many apart around the loop")
     parser.add_argument("--no-progress", action="store_true")
@@ -107,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     source = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
     frames = [source.frame(i) for i in range(source.n_frames)]
-    config = RegistrationConfig(max_depth=args.max_depth, stride=1)
+    config = RegistrationConfig(max_depth=args.max_depth, stride=1, snap_planes=args.snap_planes)
     clouds = [frame_cloud(f, config, voxel=args.voxel) for f in tqdm(frames, desc="clouds", disable=args.no_progress)]
     truth = Trajectory(np.array([f.timestamp for f in frames]), np.stack([f.pose_gt for f in frames]))
     rows = []

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
-from semmap.registration.variants import point_to_plane_information, without_degenerate
+from semmap.registration.variants import point_to_plane_information, snap_planes, without_degenerate
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -235,3 +235,47 @@ def test_exact_frames_register_to_millimetres():
     exact = [source.frame(i) for i in range(source.n_frames)]
     _, est = run("icp", exact)
     assert ate(est, exact) < 0.005
+
+
+def test_snap_planes_flattens_the_largest_plane_onto_its_fit_with_normals_towards_the_camera():
+    rng = np.random.default_rng(3)
+    # a floor 1.2 m below the camera (optical y down), bent by up to 1.5 cm, and a box standing on it
+    x, z = rng.uniform(-2, 2, 6000), rng.uniform(0.5, 4, 6000)
+    floor = np.column_stack([x, 1.2 - 0.015 * (x / 2) ** 2, z])
+    box = np.column_stack([rng.uniform(-0.3, 0.3, 1500), rng.uniform(0.6, 1.1, 1500), rng.uniform(2, 2.4, 1500)])
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.vstack([floor, box])))
+    pcd.estimate_normals()
+    o3d.utility.random.seed(0)
+    assert snap_planes(pcd, np.zeros(3), 1, 0.02, 0.1) == 1
+    points, normals = np.asarray(pcd.points), np.asarray(pcd.normals)
+    flat = points[:6000]
+    assert np.ptp(flat[:, 1]) < 2e-3 < 0.01 < np.ptp(floor[:, 1])   # the bend is gone
+    np.testing.assert_allclose(normals[:6000], np.tile([0.0, -1.0, 0.0], (6000, 1)), atol=5e-3)  # towards the camera
+    np.testing.assert_array_equal(points[6000:], box)   # off the plane: untouched
+    # a second plane is taken only while it holds enough of the cloud
+    again = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.vstack([floor, box])))
+    again.estimate_normals()
+    assert snap_planes(again, np.zeros(3), 3, 0.02, 0.5) == 1
+    with pytest.raises(ValueError, match="snap_planes"):
+        RegistrationConfig(snap_planes=-1)
+
+
+def test_multiway_window_edges_outvote_one_slipped_step(frames):
+    # the streamed poses slip 6 cm sideways at frame 10; only frame 9 -> 10's consecutive edge carries the slip,
+    # and the edges that span it (frames up to 4 apart) pull the graph back (no wheel-odometry edges here)
+    some = frames[:20]
+    slip = np.eye(4)
+    slip[:3, 3] = [0.0, 0.06, 0.0]
+    results = {}
+    for window in (1, 4):
+        registrar = make_registrar(RegistrationConfig(method="multiway", graph_window=window, graph_distance_m=0.1,
+                                                       odometry_sigma_m=0.0, odometry_sigma_deg=0.0))
+        for f in some:
+            registrar.step(f)
+        registrar.poses[10:] = [slip @ p for p in registrar.poses[10:]]
+        results[window] = (registrar, ate(registrar.finish(), some))
+    assert results[1][0].window_edges == 0 and results[4][0].window_edges > 30
+    assert results[1][1] > 0.03
+    assert results[4][1] < 0.5 * results[1][1]
+    with pytest.raises(ValueError, match="graph_window"):
+        RegistrationConfig(graph_window=0)

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import open3d as o3d
 import pytest
 from PIL import Image
 from scipy.spatial import cKDTree
@@ -15,6 +16,8 @@ from scipy.spatial.transform import Rotation
 import semmap
 from semmap.errors import InputError
 from semmap.io.tum import pose_from_tum, pose_to_tum, read_tum_trajectory, write_tum_trajectory
+from semmap.registration import RegistrationConfig
+from semmap.registration.variants import frame_cloud
 from semmap.sources.tum import (
     associate_timestamps,
     bundled_tum_cabinet_dir,
@@ -246,3 +249,39 @@ def test_folder_without_tum_lists_is_an_input_error(tmp_path):
         load_tum_sequence(tmp_path)
     with pytest.raises(InputError, match="no such folder"):
         load_tum_sequence(tmp_path / "missing")
+
+
+def test_snapping_the_kinects_floor_removes_the_yaw_bias_of_point_to_plane_icp(cabinet):
+    # each of 12 consecutive keyframe pairs registered from its true motion: with the floor as measured, ICP turns
+    # every step too far about the vertical (measured +0.42 degrees a step); snapped flat, it does not (-0.02)
+    reg = o3d.pipelines.registration
+    biases = {}
+    for snap in (0, 1):
+        config = RegistrationConfig(stride=1, snap_planes=snap)
+        o3d.utility.random.seed(0)
+        clouds = [frame_cloud(cabinet.frame(i), config, voxel=0.015) for i in range(1, 14)]
+        poses = cabinet.poses.poses[1:14]
+        yaw = []
+        for (a, b), (pa, pb) in zip(zip(clouds, clouds[1:]), zip(poses, poses[1:])):
+            true = np.linalg.inv(pa) @ pb
+            step = np.asarray(reg.registration_icp(b, a, 0.03, true,
+                                                   reg.TransformationEstimationPointToPlane()).transformation)
+            error = Rotation.from_matrix((np.linalg.inv(true) @ step)[:3, :3]).as_rotvec()
+            yaw.append(np.degrees(pb[:3, :3] @ error)[2])   # about the world's vertical
+        biases[snap] = float(np.mean(yaw))
+    assert biases[0] > 0.3
+    assert abs(biases[1]) < 0.1
+
+
+def test_the_cabinet_scene_sets_how_it_is_registered_and_the_command_line_still_wins():
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+
+    def registration(*overrides):
+        return compose_config("config", list(overrides), PipelineConfig).registration
+
+    tum = registration("scene=tum_fr3_cabinet", "registration=multiway")
+    assert (tum.method, tum.snap_planes, tum.icp_method, tum.graph_window) == ("multiway", 1, "point_to_plane", 10)
+    assert registration("scene=tum_fr3_cabinet", "registration=icp", "registration.icp_method=colored").icp_method == "colored"
+    twin = registration("scene=miniroom_1", "registration=multiway")
+    assert (twin.snap_planes, twin.icp_method, twin.graph_window) == (0, "colored", 1)

@@ -1,4 +1,26 @@
+# @package _global_
 # Real Kinect data: 58 keyframes of TUM RGB-D fr3/cabinet with motion-capture poses (bundled).
-name: tum_fr3_cabinet
-kind: tum
-root: ""
+# The scene also sets how its frames are registered (a command-line registration.* override still wins):
+# the keyframes are 0.67 s apart (median step 0.155 m and 6.7 degrees, at most 0.23 m and 17 degrees) and come
+# from a real Kinect. Each setting and what it changed is in the README ("The real TUM cabinet").
+scene:
+  name: tum_fr3_cabinet
+  kind: tum
+  root: ""
+registration:
+  # the Kinect's floor bends by centimetres in its depth; snapped flat it no longer turns every step too far
+  snap_planes: 1
+  # coloured ICP's photometric term keeps a yaw bias on these frames even with the floor snapped
+  icp_method: point_to_plane
+  # 58 frames: fine clouds are affordable
+  voxel_size: 0.015
+  stride: 1
+  # no odometry: a constant-velocity guess is up to 15 cm and 17 degrees off at this spacing, so ICP's first
+  # pass reaches 16 cm (8 cm clouds) and the guard allows what the sequence moves
+  icp_scales: [5.33, 2.0, 1.0]
+  icp_distance_voxels: 2.0
+  max_jump_m: 0.5
+  max_jump_deg: 30.0
+  # multiway: each keyframe joined to the next ten, and edges pruned only beyond 10 cm of disagreement
+  graph_window: 10
+  graph_distance_m: 0.1

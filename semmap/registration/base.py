@@ -80,6 +80,14 @@ class RegistrationConfig:
     keyframe_every: int = 5
     loop_min_gap: int = 30
     loop_radius_m: float = 1.0
+    #: ``multiway``: each frame is also joined to the frames up to ``graph_window`` after it (beyond the next one)
+    #: by uncertain ICP edges, started from the streamed poses; 1 adds none. On sparse keyframes (TUM's, 0.67 s
+    #: apart) one slipped step otherwise bends the whole trajectory.
+    graph_window: int = 1
+    #: ``multiway``: the distance (metres) that Open3D's global optimisation sets its line process by: an uncertain
+    #: edge that disagrees with the rest by much more is pruned. 0: the ICP correspondence distance (Open3D's
+    #: reconstruction system's choice), which prunes edges that correct more than a few centimetres of drift.
+    graph_distance_m: float = 0.0
     #: ``multiway``: pose-graph edges below this fitness are not added.
     loop_min_fitness: float = 0.4
     #: The wheel odometry's 1-sigma error over one step (metres, degrees). With an odometry prior,
@@ -103,6 +111,13 @@ class RegistrationConfig:
     #: motions").
     #: ``rgbd_odometry`` ignores it: its photometric term constrains those motions.
     degeneracy_ratio: float = 0.0
+    #: Snap this many of each frame's largest planes (RANSAC, Open3D) onto their fit in its registration cloud:
+    #: points projected, normals the plane's (``variants.snap_planes``). 0 leaves the cloud as measured.
+    snap_planes: int = 0
+    #: A point within this of a plane is snapped onto it (metres) ...
+    snap_plane_distance_m: float = 0.02
+    #: ... and a plane is snapped only while it holds at least this share of the cloud's points.
+    snap_plane_min_share: float = 0.1
     #: ``replay``: a TUM trajectory file (camera-to-world, world frame), e.g. another run's
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
     trajectory: str = ""
@@ -125,6 +140,13 @@ class RegistrationConfig:
             raise ValueError("registration=replay needs registration.trajectory=PATH (a TUM trajectory file)")
         if self.fgr_icp_init not in ("fgr", "best"):
             raise ValueError(f"registration.fgr_icp_init must be fgr or best, got {self.fgr_icp_init!r}")
+        if self.graph_window < 1 or self.graph_distance_m < 0:
+            raise ValueError("registration.graph_window must be >= 1 and graph_distance_m >= 0; got "
+                             f"{self.graph_window!r} and {self.graph_distance_m!r}")
+        if self.snap_planes < 0 or self.snap_plane_distance_m <= 0 or not 0 <= self.snap_plane_min_share <= 1:
+            raise ValueError("registration.snap_planes must be >= 0, snap_plane_distance_m > 0 and snap_plane_min_share "
+                             f"in [0, 1]; got {self.snap_planes!r}, {self.snap_plane_distance_m!r}, "
+                             f"{self.snap_plane_min_share!r}")
         if self.prior not in ("odometry", "constant_velocity", "none"):
             raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")
 

@@ -3,8 +3,9 @@
 This is Open3D's multiway registration (its reconstruction system's "refine" stage) on semmap's frames:
 every frame is a node; consecutive frames are joined by odometry edges (the streaming ICP's steps, and, with
 an odometry prior, the wheel odometry's motions weighted by ``odometry_sigma_m``/``odometry_sigma_deg``);
-keyframes that come back to a place seen at least ``loop_min_gap`` frames earlier get an uncertain
-loop-closure edge from ICP; Levenberg-Marquardt optimisation with the first node fixed keeps the map anchored
+with ``graph_window`` above 1 each frame is also joined to the next few by uncertain ICP edges, so that one bad
+step is outvoted by the registrations that span it; keyframes that come back to a place seen at least
+``loop_min_gap`` frames earlier get an uncertain loop-closure edge from ICP; Levenberg-Marquardt optimisation with the first node fixed keeps the map anchored
 in the world frame.
 """
 
@@ -32,6 +33,7 @@ class Multiway(Icp):
         self._clouds: list[o3d.geometry.PointCloud] = []
         self._odometry: list[np.ndarray | None] = []
         self.loop_closures = 0
+        self.window_edges = 0
 
     def _accepted(self, frame, pose, trusted):
         if self._source is None:
@@ -56,6 +58,21 @@ class Multiway(Icp):
             return np.eye(6)
         return reg.get_information_matrix_from_point_clouds(self._clouds[a], self._clouds[b], distance, transformation)
 
+    def _edge(self, a: int, b: int, poses: np.ndarray, distance: float) -> reg.PoseGraphEdge | None:
+        """An uncertain edge from ICP of frame ``a`` onto frame ``b`` from their streamed poses; None if it fails."""
+        cfg = self.config
+        if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
+            return None
+        init = np.linalg.inv(poses[b]) @ poses[a]
+        result = icp(self._clouds[a], self._clouds[b], init, cfg)
+        if result is None:
+            return None
+        jump_m, jump_deg = pose_difference(init, np.asarray(result.transformation))
+        if result.fitness < cfg.loop_min_fitness or jump_m > cfg.max_jump_m or jump_deg > cfg.max_jump_deg:
+            return None
+        info = self._information(a, b, distance, result.transformation)
+        return reg.PoseGraphEdge(a, b, result.transformation, info, uncertain=True)
+
     def finish(self) -> np.ndarray:
         poses = super().finish()
         if len(poses) < 2:
@@ -72,6 +89,13 @@ class Multiway(Icp):
         odometry = self._odometry_edges()
         for edge in odometry:
             graph.edges.append(edge)
+        self.window_edges = 0
+        for a in range(len(poses)):
+            for b in range(a + 2, min(a + cfg.graph_window + 1, len(poses))):
+                edge = self._edge(a, b, poses, distance)
+                if edge is not None:
+                    graph.edges.append(edge)
+                    self.window_edges += 1
         keys = list(range(0, len(poses), cfg.keyframe_every))
         centres = poses[keys, :3, 3]
         for a_pos, a in enumerate(keys):
@@ -79,24 +103,18 @@ class Multiway(Icp):
                 b = keys[b_pos]
                 if b - a < cfg.loop_min_gap or np.linalg.norm(centres[a_pos] - centres[b_pos]) > cfg.loop_radius_m:
                     continue
-                if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
-                    continue
-                init = np.linalg.inv(poses[b]) @ poses[a]
-                result = icp(self._clouds[a], self._clouds[b], init, cfg)
-                if result is None:
-                    continue
-                jump_m, jump_deg = pose_difference(init, np.asarray(result.transformation))
-                if result.fitness < cfg.loop_min_fitness or jump_m > cfg.max_jump_m or jump_deg > cfg.max_jump_deg:
-                    continue
-                info = self._information(a, b, distance, result.transformation)
-                graph.edges.append(reg.PoseGraphEdge(a, b, result.transformation, info, uncertain=True))
-                self.loop_closures += 1
-        option = reg.GlobalOptimizationOption(max_correspondence_distance=distance, edge_prune_threshold=0.25,
-                                              preference_loop_closure=1.0, reference_node=0)
+                if b - a <= cfg.graph_window:
+                    continue   # already joined
+                edge = self._edge(a, b, poses, distance)
+                if edge is not None:
+                    graph.edges.append(edge)
+                    self.loop_closures += 1
+        option = reg.GlobalOptimizationOption(max_correspondence_distance=cfg.graph_distance_m or distance,
+                                              edge_prune_threshold=0.25, preference_loop_closure=1.0, reference_node=0)
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
             reg.global_optimization(graph, reg.GlobalOptimizationLevenbergMarquardt(),
                                     reg.GlobalOptimizationConvergenceCriteria(), option)
         optimised = np.array([np.asarray(n.pose) for n in graph.nodes])
-        log.info("multiway: %d loop closures among %d keyframes, %d odometry edges", self.loop_closures, len(keys),
-                 len(odometry))
+        log.info("multiway: %d loop closures among %d keyframes, %d window edges, %d odometry edges",
+                 self.loop_closures, len(keys), self.window_edges, len(odometry))
         return optimised

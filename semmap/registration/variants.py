@@ -22,6 +22,8 @@ MIN_POINTS = 300
 #: The point-to-plane residuals' standard deviation is taken as at least this (metres): a near-perfect fit of a
 #: few points must not outweigh the odometry in every direction.
 MIN_PLANE_SIGMA_M = 0.002
+#: RANSAC trials per plane in ``snap_planes`` (Open3D stops earlier once a plane is found with 99.999999 % confidence).
+PLANE_ITERATIONS = 1000
 
 
 def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
@@ -35,9 +37,46 @@ def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = 
     if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
         return pcd
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    camera = np.zeros(3) if pose is None else np.asarray(pose, float)[:3, 3]
     if pose is None:
-        pcd.orient_normals_towards_camera_location(np.zeros(3))
+        pcd.orient_normals_towards_camera_location(camera)
+    if config.snap_planes:
+        snap_planes(pcd, camera, config.snap_planes, config.snap_plane_distance_m, config.snap_plane_min_share)
     return pcd
+
+
+def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int, distance: float,
+                min_share: float) -> int:
+    """Snap the ``n_planes`` largest planes of ``pcd`` (in place) onto their RANSAC fit; the number snapped.
+
+    Each plane's inliers (within ``distance``) are projected onto it and take its normal, turned towards
+    ``camera``. A plane is taken only while it holds at least ``min_share`` of the cloud's points. Why: a real
+    Kinect's floor is not flat in its depth (seen at a grazing angle, it bends by centimetres across the image,
+    the same way in every frame), and point-to-plane ICP then reads a false in-plane constraint from it. On
+    the TUM cabinet keyframes that bend turned every registered step too far about the vertical (README, "The
+    floor's bend").
+    """
+    points, normals = np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
+    free = np.arange(len(points))
+    snapped = 0
+    for _ in range(n_planes):
+        if len(free) < max(MIN_POINTS, 3):
+            break
+        model, inliers = pcd.select_by_index(free).segment_plane(distance, 3, PLANE_ITERATIONS)
+        if len(inliers) < max(MIN_POINTS, min_share * len(points)):
+            break
+        normal, offset = np.asarray(model[:3]), float(model[3])
+        scale = np.linalg.norm(normal)
+        normal, offset = normal / scale, offset / scale
+        if normal @ camera + offset < 0:   # the camera on the side the normal points to
+            normal, offset = -normal, -offset
+        idx = free[np.asarray(inliers)]
+        points[idx] -= (points[idx] @ normal + offset)[:, None] * normal
+        normals[idx] = normal
+        free = np.setdiff1d(free, idx, assume_unique=True)
+        snapped += 1
+    pcd.points, pcd.normals = o3d.utility.Vector3dVector(points), o3d.utility.Vector3dVector(normals)
+    return snapped
 
 
 def fpfh(pcd: o3d.geometry.PointCloud, voxel: float) -> reg.Feature:
