@@ -1,6 +1,6 @@
 """How well can frame-to-frame registration do on the TUM cabinet keyframes, given a perfect start?
 
-    python experiments/tum_ceiling.py [--voxel 0.015] [--distance 0.03] [--max-depth 3]
+    python experiments/tum_ceiling.py [--voxel 0.015] [--distance 0.03] [--max-depth 3] [--snap-planes 1]
 
 Each consecutive pair of the 58 bundled fr3/cabinet keyframes is registered by Open3D's point-to-plane,
 coloured and generalized ICP, each started from the ground-truth relative motion (an initialisation no
