@@ -54,13 +54,13 @@ def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int,
     Kinect's floor is not flat in its depth (seen at a grazing angle, it bends by centimetres across the image,
     the same way in every frame), and point-to-plane ICP then reads a false in-plane constraint from it. On
     the TUM cabinet keyframes that bend turned every registered step too far about the vertical (README, "The
-    floor's bend").
+    real TUM cabinet").
     """
     points, normals = np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
     free = np.arange(len(points))
     snapped = 0
     for _ in range(n_planes):
-        if len(free) < max(MIN_POINTS, 3):
+        if len(free) < MIN_POINTS:
             break
         model, inliers = pcd.select_by_index(free).segment_plane(distance, 3, PLANE_ITERATIONS)
         if len(inliers) < max(MIN_POINTS, min_share * len(points)):
