@@ -8,7 +8,7 @@ scene:
   kind: tum
   root: ""
 registration:
-  # the Kinect's floor bends by centimetres in its depth; snapped flat it no longer turns every step too far
+  # the Kinect's floor is not flat in its depth and turned every step too far; snapped flat it does not
   snap_planes: 1
   # coloured ICP's photometric term keeps a yaw bias on these frames even with the floor snapped
   icp_method: point_to_plane

@@ -51,10 +51,10 @@ def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int,
 
     Each plane's inliers (within ``distance``) are projected onto it and take its normal, turned towards
     ``camera``. A plane is taken only while it holds at least ``min_share`` of the cloud's points. Why: a real
-    Kinect's floor is not flat in its depth (seen at a grazing angle, it bends by centimetres across the image,
-    the same way in every frame), and point-to-plane ICP then reads a false in-plane constraint from it. On
-    the TUM cabinet keyframes that bend turned every registered step too far about the vertical (README, "The
-    real TUM cabinet").
+    Kinect's floor is not flat in its depth (on the TUM cabinet keyframes it departs from its best plane by
+    millimetres to 1.5 cm), and point-to-plane ICP reads in-plane constraints from that which a flat floor
+    does not have. On those keyframes the floor turned every registered step too far about the vertical;
+    snapped, it does not (README, "The real TUM cabinet").
     """
     points, normals = np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
     free = np.arange(len(points))
