@@ -144,8 +144,8 @@ class RegistrationConfig:
             raise ValueError("registration.graph_window must be >= 1 and graph_distance_m >= 0; got "
                              f"{self.graph_window!r} and {self.graph_distance_m!r}")
         if self.snap_planes < 0 or self.snap_plane_distance_m <= 0 or not 0 <= self.snap_plane_min_share <= 1:
-            raise ValueError("registration.snap_planes must be >= 0, snap_plane_distance_m > 0 and snap_plane_min_share "
-                             f"in [0, 1]; got {self.snap_planes!r}, {self.snap_plane_distance_m!r}, "
+            raise ValueError("registration.snap_planes must be >= 0, snap_plane_distance_m > 0 and "
+                             f"snap_plane_min_share in [0, 1]; got {self.snap_planes!r}, {self.snap_plane_distance_m!r}, "
                              f"{self.snap_plane_min_share!r}")
         if self.prior not in ("odometry", "constant_velocity", "none"):
             raise ValueError(f"registration.prior must be odometry, constant_velocity or none, got {self.prior!r}")

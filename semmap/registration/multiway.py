@@ -89,7 +89,7 @@ class Multiway(Icp):
         odometry = self._odometry_edges()
         for edge in odometry:
             graph.edges.append(edge)
-        self.window_edges = 0
+        self.loop_closures = self.window_edges = 0   # counts of this graph
         for a in range(len(poses)):
             for b in range(a + 2, min(a + cfg.graph_window + 1, len(poses))):
                 edge = self._edge(a, b, poses, distance)
