@@ -4,14 +4,18 @@
 For the twin (active path, Kinect-like noise on, 640x480) the frames are rendered once and every variant runs
 on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, and the time per frame over
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
-keyframes. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
+keyframes. Each twin also gets a ceiling row: the true motion at every step except those into or out of a frame
+without depth to register, which take the odometry's (``incremental_ceiling``), the best any incremental
+variant can do without relocalising. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
 composes them. Targets from the issue are printed beside the measured values.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
 what ``semmap run ... registration=METHOD`` gives on the same frames. ``--seeds 0 1 2`` runs the variants that
 use FGR (``fgr_seed``, ``fgr``, ``fgr_icp``) once per seed on the same frames and adds their mean and range: one
-300-frame FGR trajectory is one draw, and its ATE moves by centimetres from one seed to the next.
+300-frame FGR trajectory is one draw, and its ATE moves by centimetres from one seed to the next. So does every
+variant whose planes RANSAC fits (``registration.snap_planes``, ``level_initial_pose``: the TUM scene's): on the
+TUM keyframes one draw decides whether ``icp`` keeps its track.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
 from semmap.pipeline import PipelineConfig
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
+from semmap.registration.variants import MIN_POINTS, frame_cloud
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -70,6 +75,33 @@ def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) 
     return row
 
 
+def incremental_ceiling(frames, config: RegistrationConfig) -> tuple[np.ndarray, int]:
+    """The poses of an incremental registration exact wherever it can register, and how many frames it cannot.
+
+    Each step takes the true motion, except a step into or out of a frame whose registration cloud holds fewer
+    than ``MIN_POINTS`` points (a wall closer than the sensor's range fills the view), which takes the
+    odometry's, as every guarded variant does there. No incremental variant beats it without relocalising after
+    such a frame: the odometry's error over the blind steps stays in the trajectory (only a loop closure, as in
+    ``multiway``, removes it).
+    """
+    blind = np.array([len(frame_cloud(f, config).points) < MIN_POINTS for f in frames])
+    poses = [np.asarray(frames[0].pose_gt, float)]
+    for i in range(1, len(frames)):
+        a, b = (frames[i - 1].pose_odom, frames[i].pose_odom) if blind[i - 1] or blind[i] else (
+            frames[i - 1].pose_gt, frames[i].pose_gt)
+        poses.append(poses[-1] @ np.linalg.inv(a) @ b)
+    return np.array(poses), int(blind.sum())
+
+
+def ceiling_row(frames, config: RegistrationConfig) -> dict:
+    """``incremental_ceiling``'s trajectory errors as a bench row."""
+    poses, blind = incremental_ceiling(frames, config)
+    stamps = np.array([f.timestamp for f in frames])
+    err = trajectory_errors(Trajectory(stamps, poses), Trajectory(stamps, np.array([f.pose_gt for f in frames])))
+    return {"method": "ceiling: true steps, odometry's at blind frames", "seed": 0, "frames": len(frames),
+            **{k: v for k, v in err.as_dict().items() if k != "n_poses"}, "failures": blind}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
@@ -79,8 +111,9 @@ def main(argv: list[str] | None = None) -> int:
                              "numerical differences: compare variants over several)")
     parser.add_argument("--only", choices=("twin", "tum"), help="run only the twins or only the TUM cabinet")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0],
-                        help="seeds of Open3D's generator for the FGR variants (" + ", ".join(RANDOM_METHODS)
-                             + "), each run on the same frames; the others run with the first")
+                        help="seeds of Open3D's generator for the variants it decides (" + ", ".join(RANDOM_METHODS)
+                             + ", and any that fits planes by RANSAC), each run on the same frames; the others "
+                             "run with the first")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
                         help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
     args = parser.parse_args(argv)
@@ -93,22 +126,24 @@ def main(argv: list[str] | None = None) -> int:
             source = open_source(scene, PathConfig(max_frames=args.frames), seed=0)
             log.info("rendering %d frames of the twin %s", source.n_frames, twin)
             frames = [source.frame(i) for i in range(source.n_frames)]
+            if all(f.pose_odom is not None for f in frames):
+                rows.append({"scene": f"twin {twin}", **ceiling_row(frames, registration_config(twin, "icp",
+                                                                                                 args.overrides))})
             for method in args.methods:
-                for seed in seeds_of(method, args.seeds):
+                config = registration_config(twin, method, args.overrides)
+                for seed in seeds_of(config, args.seeds):
                     log.info("twin %s: %s (seed %d)", twin, method, seed)
-                    rows.append({"scene": f"twin {twin}",
-                                 **evaluate(registration_config(twin, method, args.overrides), frames, True, seed)})
+                    rows.append({"scene": f"twin {twin}", **evaluate(config, frames, True, seed)})
     if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
         for method in args.methods:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
-            for seed in seeds_of(method, args.seeds):
+            config = registration_config("tum_fr3_cabinet", method, args.overrides)
+            for seed in seeds_of(config, args.seeds):
                 log.info("TUM fr3/cabinet: %s (seed %d)", method, seed)
-                rows.append({"scene": "TUM fr3/cabinet",
-                             **evaluate(registration_config("tum_fr3_cabinet", method, args.overrides), tum_frames,
-                                        False, seed)})
+                rows.append({"scene": "TUM fr3/cabinet", **evaluate(config, tum_frames, False, seed)})
     table = pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(args.twins) > 1 and len(twins):
@@ -118,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
                           ignore_index=True)
     if len(args.seeds) > 1 and rows:
         spread = seed_spread(table[~table["scene"].str.startswith("mean")])
-        sys.stdout.write(f"ATE of the FGR variants over seeds {' '.join(map(str, args.seeds))} (same frames)\n"
+        sys.stdout.write(f"ATE of the variants with random draws over seeds {' '.join(map(str, args.seeds))} (same frames)\n"
                          + markdown(spread, digits=4) + "\n\n")
     sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: twin fgr_icp ATE <= 0.03 m, "
                      "multiway <= 0.02 m; TUM best <= 0.05 m; cost ratio <= 1.3 for incremental variants)\n"
@@ -126,18 +161,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def seeds_of(method: str, seeds: list[int]) -> list[int]:
-    """The seeds a variant runs with: all of them for the FGR variants, the first for the deterministic ones."""
-    return list(seeds) if method in RANDOM_METHODS else list(seeds[:1])
+def seeds_of(config: RegistrationConfig, seeds: list[int]) -> list[int]:
+    """The seeds a variant runs with: all of them where Open3D's generator decides results (the FGR variants,
+    and any variant whose clouds' planes are fitted by RANSAC: ``snap_planes``, ``level_initial_pose``), the
+    first for the deterministic ones."""
+    random = config.method in RANDOM_METHODS or config.snap_planes > 0 or config.level_initial_pose
+    return list(seeds) if random else list(seeds[:1])
 
 
 def seed_spread(table: pd.DataFrame) -> pd.DataFrame:
-    """Per scene and FGR variant: the ATE's mean, min and max over the seeds, and the failures' mean."""
-    runs = table[table["method"].isin(RANDOM_METHODS)]
-    return runs.groupby(["scene", "method"], sort=False).agg(
+    """Per scene and variant run with several seeds: the ATE's mean, min and max over them, and the failures' mean."""
+    spread = table.groupby(["scene", "method"], sort=False).agg(
         seeds=("seed", "size"), ate_mean_m=("ate_rmse_m", "mean"), ate_min_m=("ate_rmse_m", "min"),
         ate_max_m=("ate_rmse_m", "max"), ate_aligned_mean_m=("ate_aligned_rmse_m", "mean"),
         failures_mean=("failures", "mean")).reset_index()
+    return spread[spread["seeds"] > 1].reset_index(drop=True)
 
 
 if __name__ == "__main__":

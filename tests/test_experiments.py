@@ -107,3 +107,38 @@ def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_pa
     assert mini["omq"] == pytest.approx((expected["miniroom_1"]["omq"] + expected["miniroom_2"]["omq"]) / 2)
     assert mini["avg_label"] == pytest.approx(0.7, abs=1e-6) and (mini["tp"], mini["fn"], mini["n_gt"]) == (2, 2, 4)
     assert table.loc["house", "omq"] == 0.0 and table.loc["house", "fn"] == 2
+
+
+def test_the_incremental_ceiling_takes_the_true_steps_and_the_odometrys_into_and_out_of_a_blind_frame():
+    import dataclasses
+
+    import numpy as np
+
+    from semmap.registration import RegistrationConfig
+    from semmap.sources import open_source
+    from semmap.sources.spec import SceneSpec
+    from semmap.sources.synthetic.paths import PathConfig
+    from semmap.sources.synthetic.render import SensorConfig
+
+    source = open_source(SceneSpec(), PathConfig(max_frames=8),
+                         SensorConfig(width=160, height=120, fx=131.25, fy=131.25, cx=79.5, cy=59.5), seed=0)
+    frames = [source.frame(i) for i in range(source.n_frames)]
+    frames[4] = dataclasses.replace(frames[4], depth=np.zeros_like(frames[4].depth))   # a wall too close to see
+    poses, blind = _script("bench_registration").incremental_ceiling(frames, RegistrationConfig())
+    assert blind == 1
+    gt, odom = [f.pose_gt for f in frames], [f.pose_odom for f in frames]
+    np.testing.assert_allclose(poses[:4], gt[:4], atol=1e-9)
+    expected = gt[3] @ np.linalg.inv(odom[3]) @ odom[5]               # steps 3->4->5 by the odometry
+    np.testing.assert_allclose(poses[5], expected, atol=1e-9)
+    np.testing.assert_allclose(poses[7], expected @ np.linalg.inv(gt[5]) @ gt[7], atol=1e-9)
+    assert np.abs(poses[7] - gt[7]).max() > 1e-5   # the odometry's error over the blind steps stays
+
+
+def test_the_registration_bench_repeats_every_variant_that_ransac_decides_over_the_seeds():
+    from semmap.registration import RegistrationConfig
+
+    seeds_of = _script("bench_registration").seeds_of
+    assert seeds_of(RegistrationConfig(method="icp"), [0, 1, 2]) == [0]
+    assert seeds_of(RegistrationConfig(method="fgr_icp"), [0, 1, 2]) == [0, 1, 2]
+    assert seeds_of(RegistrationConfig(method="icp", snap_planes=1), [0, 1, 2]) == [0, 1, 2]
+    assert seeds_of(RegistrationConfig(method="multiway", level_initial_pose=True), [4, 5]) == [4, 5]

@@ -16,7 +16,7 @@ from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import NoiseConfig, SensorConfig
-from semmap.types import Frame
+from semmap.types import Frame, Intrinsics
 
 HALF = dict(width=320, height=240, fx=262.5, fy=262.5, cx=159.5, cy=119.5)
 
@@ -279,3 +279,65 @@ def test_multiway_window_edges_outvote_one_slipped_step(frames):
     assert results[4][1] < 0.5 * results[1][1]
     with pytest.raises(ValueError, match="graph_window"):
         RegistrationConfig(graph_window=0)
+
+
+def _tilted(pose: np.ndarray, degrees: float) -> np.ndarray:
+    """``pose`` turned about the world x axis through its camera centre."""
+    out = np.asarray(pose, float).copy()
+    out[:3, :3] = Rotation.from_euler("x", degrees, degrees=True).as_matrix() @ out[:3, :3]
+    return out
+
+
+def test_a_tilted_initial_pose_is_levelled_on_the_first_frames_floor_keeping_its_position_and_heading(frames):
+    first = dataclasses.replace(frames[0], pose_gt=_tilted(frames[0].pose_gt, 3.0))
+    registrar, poses = run("icp", [first], level_initial_pose=True)
+    true = frames[0].pose_gt
+    turn = Rotation.from_matrix(poses[0][:3, :3] @ true[:3, :3].T)
+    assert np.degrees(turn.magnitude()) < 0.3          # the 3 degrees of tilt are gone (the floor's noise stays)
+    np.testing.assert_allclose(poses[0][:3, 3], true[:3, 3])   # the known position is kept
+    _, unlevelled = run("icp", [first])
+    np.testing.assert_allclose(unlevelled[0], first.pose_gt)   # off by default: the start pose as given
+
+
+def test_a_first_frame_without_a_floor_keeps_its_initial_pose_and_says_so(caplog):
+    k = dict(HALF)
+    depth = np.full((k["height"], k["width"]), 1.5, np.float32)   # a wall square in front of a level camera
+    level = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
+    wall = Frame(index=0, timestamp=0.0, rgb=np.zeros((k["height"], k["width"], 3), np.uint8), depth=depth,
+                 intrinsics=Intrinsics(**k), pose_gt=_tilted(level, 4.0))
+    registrar, poses = run("icp", [wall], level_initial_pose=True)
+    np.testing.assert_allclose(poses[0], wall.pose_gt)
+    assert "no floor" in caplog.text
+    with pytest.raises(ValueError, match="level_max_tilt_deg"):
+        RegistrationConfig(level_max_tilt_deg=0)
+
+
+def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_velocity_start_would_lose(frames,
+                                                                                                    monkeypatch):
+    from types import SimpleNamespace
+
+    from semmap.registration import variants
+
+    blind = [dataclasses.replace(f, pose_odom=None) for f in frames[:3]]   # no odometry: constant velocity
+    far = np.eye(4)
+    far[:3, 3] = [1.5, 0.0, 0.0]
+    started = {}
+
+    def fake_icp(source, target, init, config):
+        # from the constant-velocity guess ICP slides 1.5 m onto a wrong fit; from the last pose it stays put
+        if np.allclose(init, started["previous"]):
+            return SimpleNamespace(transformation=init, fitness=0.7, inlier_rmse=0.01)
+        return SimpleNamespace(transformation=init @ far, fitness=0.9, inlier_rmse=0.01)
+
+    reports = {}
+    for on in (False, True):
+        registrar = make_registrar(RegistrationConfig(method="icp", icp_from_previous=on))
+        for f in blind[:2]:
+            registrar.step(f)
+        started["previous"] = registrar.poses[-1]
+        monkeypatch.setattr(variants, "icp", fake_icp)
+        reports[on] = registrar.step(blind[2])
+        monkeypatch.undo()
+    assert not reports[False].accepted and reports[False].fallback == "constant_velocity"
+    assert reports[True].accepted and reports[True].fitness == 0.7   # the fit near the guess, not the better far one
+    np.testing.assert_allclose(reports[True].pose, started["previous"])

@@ -282,7 +282,8 @@ def test_the_cabinet_scene_sets_how_it_is_registered_and_the_command_line_still_
 
     tum = registration("scene=tum_fr3_cabinet", "registration=multiway")
     assert (tum.method, tum.snap_planes, tum.icp_method, tum.graph_window) == ("multiway", 1, "point_to_plane", 10)
+    assert tum.icp_from_previous and tum.level_initial_pose
     overridden = registration("scene=tum_fr3_cabinet", "registration=icp", "registration.icp_method=colored")
     assert overridden.icp_method == "colored"
     twin = registration("scene=miniroom_1", "registration=multiway")
-    assert (twin.snap_planes, twin.icp_method, twin.graph_window) == (0, "colored", 1)
+    assert (twin.snap_planes, twin.icp_method, twin.graph_window, twin.icp_from_previous) == (0, "colored", 1, False)

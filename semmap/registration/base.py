@@ -55,6 +55,11 @@ class RegistrationConfig:
     #: Motion prior: ``odometry`` (falls back to constant velocity without odometry), ``constant_velocity``
     #: or ``none`` (the previous pose).
     prior: str = "odometry"
+    #: ``icp`` (and ``multiway``'s streaming ICP): also run ICP from the previous pose (no motion) beside the prior
+    #: and keep the better fit among the results inside the guard's jump bounds. Without odometry the
+    #: constant-velocity guess can be far off where the camera slows or turns (TUM's keyframes: up to 15 cm and 17
+    #: degrees), and one result refused there loses the track: every later guess extrapolates the refused one.
+    icp_from_previous: bool = False
     #: Frames in the local map that ``fgr``, ``fgr_icp`` and ``icp`` register against.
     local_map_frames: int = 8
     #: Guard: a result is accepted only with at least this fitness (inlier fraction) ...
@@ -75,6 +80,13 @@ class RegistrationConfig:
     #: frame) or ``fixed`` (the student report's hard-coded camera-to-world matrix, ``FIXED_CAMERA_TO_WORLD``,
     #: whatever the robot's start pose: the map is off by the start pose's error).
     anchor: str = "initial_pose"
+    #: With ``anchor=initial_pose``: turn the known initial pose about its camera centre until the first frame's
+    #: floor (its largest plane within ``level_max_tilt_deg`` of horizontal, below the camera) is level, as the
+    #: world frame's z-up floor is. For starts whose tilt is less certain than a floor fit: the TUM cabinet's
+    #: motion-capture pose of keyframe 0 is about 2 degrees off (README, "The real TUM cabinet"). BenchBot's
+    #: start pose is exact, so the twins leave it off.
+    level_initial_pose: bool = False
+    level_max_tilt_deg: float = 10.0
     #: ``multiway``: a keyframe every this many frames; loop-closure candidates are keyframes at least
     #: ``loop_min_gap`` frames apart whose camera centres are within ``loop_radius_m``.
     keyframe_every: int = 5
@@ -136,6 +148,8 @@ class RegistrationConfig:
             raise ValueError(f"registration.degeneracy_ratio must be in [0, 1), got {self.degeneracy_ratio!r}")
         if self.anchor not in ("initial_pose", "fixed"):
             raise ValueError(f"registration.anchor must be initial_pose or fixed, got {self.anchor!r}")
+        if not 0 < self.level_max_tilt_deg < 90:
+            raise ValueError(f"registration.level_max_tilt_deg must be in (0, 90), got {self.level_max_tilt_deg!r}")
         if self.method == "replay" and not self.trajectory:
             raise ValueError("registration=replay needs registration.trajectory=PATH (a TUM trajectory file)")
         if self.fgr_icp_init not in ("fgr", "best"):
@@ -322,12 +336,18 @@ class Registrar:
         if self.config.anchor == "fixed":
             return FIXED_CAMERA_TO_WORLD.copy()
         if frame.pose_gt is not None:
-            return np.asarray(frame.pose_gt, float)
-        if frame.pose_odom is not None:
-            return np.asarray(frame.pose_odom, float)
-        log.warning("frame %d has no initial pose: the map starts at the identity, not in the world frame",
-                    frame.index)
-        return np.eye(4)
+            pose = np.asarray(frame.pose_gt, float)
+        elif frame.pose_odom is not None:
+            pose = np.asarray(frame.pose_odom, float)
+        else:
+            log.warning("frame %d has no initial pose: the map starts at the identity, not in the world frame",
+                        frame.index)
+            return np.eye(4)
+        if self.config.level_initial_pose:
+            from semmap.registration.variants import level_on_floor
+
+            pose = level_on_floor(frame, pose, self.config)
+        return pose
 
     def _prior(self, frame: Frame) -> tuple[np.ndarray, str]:
         last = self.poses[-1]

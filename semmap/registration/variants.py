@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections import deque
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+from scipy.spatial.transform import Rotation
 
 from semmap.errors import InputError
 from semmap.geometry import back_project
@@ -24,6 +26,8 @@ MIN_POINTS = 300
 MIN_PLANE_SIGMA_M = 0.002
 #: RANSAC trials per plane in ``snap_planes`` (Open3D stops earlier once a plane is found with 99.999999 % confidence).
 PLANE_ITERATIONS = 1000
+#: ``level_on_floor`` looks at most this many of a frame's largest planes for its floor.
+PLANE_SEARCH_LIMIT = 4
 
 
 def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
@@ -77,6 +81,43 @@ def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int,
         snapped += 1
     pcd.points, pcd.normals = o3d.utility.Vector3dVector(points), o3d.utility.Vector3dVector(normals)
     return snapped
+
+
+def level_on_floor(frame: Frame, pose: np.ndarray, config: RegistrationConfig) -> np.ndarray:
+    """``pose`` turned about its camera centre so that the frame's floor is level (world z up); unchanged if none.
+
+    The floor is the largest of the frame's planes (RANSAC on its registration cloud, up to
+    ``PLANE_SEARCH_LIMIT`` planes, each holding ``snap_plane_min_share`` of the points) whose normal is within
+    ``level_max_tilt_deg`` of vertical at ``pose`` and which lies below the camera. The turn is the smallest
+    rotation taking its normal to +z, so it changes roll and pitch only: the start's position and heading stay.
+    """
+    pcd = frame_cloud(frame, dataclasses.replace(config, snap_planes=0), pose=pose)
+    camera = np.asarray(pose, float)[:3, 3]
+    free = np.arange(len(pcd.points))
+    for _ in range(PLANE_SEARCH_LIMIT):
+        if len(free) < max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points)):
+            break
+        model, inliers = pcd.select_by_index(free).segment_plane(config.snap_plane_distance_m, 3, PLANE_ITERATIONS)
+        if len(inliers) < max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points)):
+            break
+        normal, offset = np.asarray(model[:3]) / np.linalg.norm(model[:3]), model[3] / np.linalg.norm(model[:3])
+        if normal[2] < 0:
+            normal, offset = -normal, -offset
+        tilt = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
+        if tilt <= config.level_max_tilt_deg and normal @ camera + offset > 0:   # horizontal, camera above it
+            axis = np.cross(normal, [0.0, 0.0, 1.0])
+            turn = np.eye(4)
+            if np.linalg.norm(axis) > 0:
+                turn[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(tilt)).as_matrix()
+            levelled = np.asarray(pose, float).copy()
+            levelled[:3, :3] = turn[:3, :3] @ levelled[:3, :3]
+            log.info("frame %d: initial pose levelled on its floor (%.2f deg of tilt, %d points)", frame.index, tilt,
+                     len(inliers))
+            return levelled
+        free = np.setdiff1d(free, free[np.asarray(inliers)], assume_unique=True)
+    log.warning("frame %d: no floor within %.0f deg of level below the camera; the initial pose is kept as given",
+                frame.index, config.level_max_tilt_deg)
+    return np.asarray(pose, float)
 
 
 def fpfh(pcd: o3d.geometry.PointCloud, voxel: float) -> reg.Feature:
@@ -264,11 +305,32 @@ class LocalMapRegistrar(Registrar):
         self._source = None
 
 
+def best_fit(results, prior: np.ndarray | None = None, bounds: tuple[float, float] | None = None):
+    """The result with the highest fitness, then the lowest inlier RMSE; None if there is none.
+
+    With ``bounds`` (metres, degrees), results within them of ``prior`` come first: a wrong alignment that fits
+    part of the view well is not preferred to a right one near the guess.
+    """
+    def key(result):
+        near = True
+        if bounds is not None:
+            moved_m, moved_deg = pose_difference(prior, np.asarray(result.transformation))
+            near = moved_m <= bounds[0] and moved_deg <= bounds[1]
+        return near, result.fitness, -result.inlier_rmse
+
+    results = [r for r in results if r is not None]
+    return max(results, key=key) if results else None
+
+
 class Icp(LocalMapRegistrar):
-    """ICP against the local map from the motion prior."""
+    """ICP against the local map from the motion prior (and, with ``icp_from_previous``, from the previous pose)."""
 
     def _solve(self, source, target, prior):
-        result = icp(source, target, prior, self.config)
+        inits = [prior]
+        if self.config.icp_from_previous and not np.allclose(prior, self.poses[-1]):
+            inits.append(self.poses[-1])
+        result = best_fit((icp(source, target, init, self.config) for init in inits), prior,
+                          (self.config.max_jump_m, self.config.max_jump_deg))
         return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
 
 
@@ -296,10 +358,9 @@ class FgrIcp(LocalMapRegistrar):
                 inits.append(coarse)
         if not inits or self.config.fgr_icp_init == "best":
             inits.append(prior)
-        results = [r for r in (icp(source, target, init, self.config) for init in inits) if r is not None]
-        if not results:
+        result = best_fit(icp(source, target, init, self.config) for init in inits)
+        if result is None:
             return None
-        result = max(results, key=lambda r: (r.fitness, -r.inlier_rmse))
         return np.asarray(result.transformation), result.fitness, result.inlier_rmse
 
 
