@@ -312,7 +312,8 @@ def test_a_first_frame_without_a_floor_keeps_its_initial_pose_and_says_so(caplog
         RegistrationConfig(level_max_tilt_deg=0)
 
 
-def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_velocity_start_would_lose(frames,
+@pytest.mark.parametrize("method", ["icp", "fgr_icp"])
+def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_velocity_start_would_lose(method, frames,
                                                                                                     monkeypatch):
     from types import SimpleNamespace
 
@@ -331,11 +332,12 @@ def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_veloc
 
     reports = {}
     for on in (False, True):
-        registrar = make_registrar(RegistrationConfig(method="icp", icp_from_previous=on))
+        registrar = make_registrar(RegistrationConfig(method=method, icp_from_previous=on))
         for f in blind[:2]:
             registrar.step(f)
         started["previous"] = registrar.poses[-1]
         monkeypatch.setattr(variants, "icp", fake_icp)
+        monkeypatch.setattr(variants, "fgr", lambda source, target, voxel, distance: None)   # FGR finds nothing
         reports[on] = registrar.step(blind[2])
         monkeypatch.undo()
     assert not reports[False].accepted and reports[False].fallback == "constant_velocity"

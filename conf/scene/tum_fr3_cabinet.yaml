@@ -24,7 +24,8 @@ registration:
   # multiway: each keyframe joined to the next ten, and edges pruned only beyond 10 cm of disagreement
   graph_window: 10
   graph_distance_m: 0.1
-  # ICP also from the previous pose: a constant-velocity guess refused once lost the track for good
+  # ICP (icp, fgr_icp, multiway's streaming) also from the previous pose: a constant-velocity guess refused
+  # once lost the track for good
   icp_from_previous: true
   # keyframe 0's motion-capture pose is tilted about 2 degrees against its floor: level it on the floor
   level_initial_pose: true

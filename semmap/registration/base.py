@@ -55,8 +55,8 @@ class RegistrationConfig:
     #: Motion prior: ``odometry`` (falls back to constant velocity without odometry), ``constant_velocity``
     #: or ``none`` (the previous pose).
     prior: str = "odometry"
-    #: ``icp`` (and ``multiway``'s streaming ICP): also run ICP from the previous pose (no motion) beside the prior
-    #: and keep the better fit among the results inside the guard's jump bounds. Without odometry the
+    #: ``icp``, ``fgr_icp`` (and ``multiway``'s streaming ICP): also run ICP from the previous pose (no motion) beside
+    #: its other starts and keep the best fit among the results inside the guard's jump bounds. Without odometry the
     #: constant-velocity guess can be far off where the camera slows or turns (TUM's keyframes: up to 15 cm and 17
     #: degrees), and one result refused there loses the track: every later guess extrapolates the refused one.
     icp_from_previous: bool = False

@@ -346,7 +346,8 @@ class FgrIcp(LocalMapRegistrar):
     """FGR, then ICP refinement from FGR's result (when it lands near the prior) and from the prior.
 
     ``fgr_icp_init=best`` (the default) keeps the better-fitting of the two; ``fgr`` starts from the prior only
-    when FGR's result is unusable.
+    when FGR's result is unusable. ``icp_from_previous`` adds a start at the previous pose and prefers the results
+    inside the guard's jump bounds.
     """
 
     def _solve(self, source, target, prior):
@@ -358,7 +359,11 @@ class FgrIcp(LocalMapRegistrar):
                 inits.append(coarse)
         if not inits or self.config.fgr_icp_init == "best":
             inits.append(prior)
-        result = best_fit(icp(source, target, init, self.config) for init in inits)
+        bounds = None
+        if self.config.icp_from_previous:
+            inits.append(self.poses[-1])
+            bounds = (self.config.max_jump_m, self.config.max_jump_deg)
+        result = best_fit((icp(source, target, init, self.config) for init in inits), prior, bounds)
         if result is None:
             return None
         return np.asarray(result.transformation), result.fitness, result.inlier_rmse
