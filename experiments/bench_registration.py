@@ -6,8 +6,9 @@ on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, a
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
 keyframes. Each twin also gets a ceiling row: the true motion at every step except those into or out of a frame
 without depth to register, which take the odometry's (``incremental_ceiling``), the best any incremental
-variant can do without relocalising. Each scene's registration settings are composed as ``semmap run scene=... registration=METHOD``
-composes them. Targets from the issue are printed beside the measured values.
+variant can do without relocalising. Each scene's registration settings are composed as
+``semmap run scene=... registration=METHOD`` composes them. Targets from the issue are printed beside the
+measured values.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -153,8 +154,8 @@ def main(argv: list[str] | None = None) -> int:
                           ignore_index=True)
     if len(args.seeds) > 1 and rows:
         spread = seed_spread(table[~table["scene"].str.startswith("mean")])
-        sys.stdout.write(f"ATE of the variants with random draws over seeds {' '.join(map(str, args.seeds))} (same frames)\n"
-                         + markdown(spread, digits=4) + "\n\n")
+        sys.stdout.write(f"ATE of the variants with random draws over seeds {' '.join(map(str, args.seeds))} "
+                         "(same frames)\n" + markdown(spread, digits=4) + "\n\n")
     sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: twin fgr_icp ATE <= 0.03 m, "
                      "multiway <= 0.02 m; TUM best <= 0.05 m; cost ratio <= 1.3 for incremental variants)\n"
                      + markdown(table, digits=4) + "\n")

@@ -93,24 +93,25 @@ def level_on_floor(frame: Frame, pose: np.ndarray, config: RegistrationConfig) -
     """
     pcd = frame_cloud(frame, dataclasses.replace(config, snap_planes=0), pose=pose)
     camera = np.asarray(pose, float)[:3, 3]
+    enough = max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points))
     free = np.arange(len(pcd.points))
     for _ in range(PLANE_SEARCH_LIMIT):
-        if len(free) < max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points)):
+        if len(free) < enough:
             break
         model, inliers = pcd.select_by_index(free).segment_plane(config.snap_plane_distance_m, 3, PLANE_ITERATIONS)
-        if len(inliers) < max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points)):
+        if len(inliers) < enough:
             break
-        normal, offset = np.asarray(model[:3]) / np.linalg.norm(model[:3]), model[3] / np.linalg.norm(model[:3])
+        scale = np.linalg.norm(model[:3])
+        normal, offset = np.asarray(model[:3]) / scale, model[3] / scale
         if normal[2] < 0:
             normal, offset = -normal, -offset
         tilt = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
         if tilt <= config.level_max_tilt_deg and normal @ camera + offset > 0:   # horizontal, camera above it
-            axis = np.cross(normal, [0.0, 0.0, 1.0])
-            turn = np.eye(4)
-            if np.linalg.norm(axis) > 0:
-                turn[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(tilt)).as_matrix()
+            axis = np.cross(normal, [0.0, 0.0, 1.0])   # |axis| = sin(tilt): the smallest turn of normal onto +z
             levelled = np.asarray(pose, float).copy()
-            levelled[:3, :3] = turn[:3, :3] @ levelled[:3, :3]
+            if np.linalg.norm(axis) > 0:
+                turn = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(tilt)).as_matrix()
+                levelled[:3, :3] = turn @ levelled[:3, :3]
             log.info("frame %d: initial pose levelled on its floor (%.2f deg of tilt, %d points)", frame.index, tilt,
                      len(inliers))
             return levelled
