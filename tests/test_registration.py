@@ -290,7 +290,7 @@ def _tilted(pose: np.ndarray, degrees: float) -> np.ndarray:
 
 def test_a_tilted_initial_pose_is_levelled_on_the_first_frames_floor_keeping_its_position_and_heading(frames):
     first = dataclasses.replace(frames[0], pose_gt=_tilted(frames[0].pose_gt, 3.0))
-    registrar, poses = run("icp", [first], level_initial_pose=True)
+    _, poses = run("icp", [first], level_initial_pose=True)
     true = frames[0].pose_gt
     turn = Rotation.from_matrix(poses[0][:3, :3] @ true[:3, :3].T)
     assert np.degrees(turn.magnitude()) < 0.3          # the 3 degrees of tilt are gone (the floor's noise stays)
@@ -305,7 +305,7 @@ def test_a_first_frame_without_a_floor_keeps_its_initial_pose_and_says_so(caplog
     level = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
     wall = Frame(index=0, timestamp=0.0, rgb=np.zeros((k["height"], k["width"], 3), np.uint8), depth=depth,
                  intrinsics=Intrinsics(**k), pose_gt=_tilted(level, 4.0))
-    registrar, poses = run("icp", [wall], level_initial_pose=True)
+    _, poses = run("icp", [wall], level_initial_pose=True)
     np.testing.assert_allclose(poses[0], wall.pose_gt)
     assert "no floor" in caplog.text
     with pytest.raises(ValueError, match="level_max_tilt_deg"):

@@ -299,6 +299,15 @@ class LocalMapRegistrar(Registrar):
     def _solve(self, source, target, prior):
         raise NotImplementedError
 
+    def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray):
+        """ICP from each start, and with ``icp_from_previous`` from the previous pose too; the best (``best_fit``)."""
+        bounds = None
+        if self.config.icp_from_previous:
+            bounds = (self.config.max_jump_m, self.config.max_jump_deg)
+            if not any(np.allclose(init, self.poses[-1]) for init in inits):
+                inits = [*inits, self.poses[-1]]
+        return best_fit((icp(source, target, init, self.config) for init in inits), prior, bounds)
+
     def _accepted(self, frame, pose, trusted):
         if trusted:
             source = self._source if self._source is not None else frame_cloud(frame, self.config)
@@ -327,11 +336,7 @@ class Icp(LocalMapRegistrar):
     """ICP against the local map from the motion prior (and, with ``icp_from_previous``, from the previous pose)."""
 
     def _solve(self, source, target, prior):
-        inits = [prior]
-        if self.config.icp_from_previous and not np.allclose(prior, self.poses[-1]):
-            inits.append(self.poses[-1])
-        result = best_fit((icp(source, target, init, self.config) for init in inits), prior,
-                          (self.config.max_jump_m, self.config.max_jump_deg))
+        result = self._best_icp(source, target, [prior], prior)
         return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
 
 
@@ -360,11 +365,7 @@ class FgrIcp(LocalMapRegistrar):
                 inits.append(coarse)
         if not inits or self.config.fgr_icp_init == "best":
             inits.append(prior)
-        bounds = None
-        if self.config.icp_from_previous:
-            inits.append(self.poses[-1])
-            bounds = (self.config.max_jump_m, self.config.max_jump_deg)
-        result = best_fit((icp(source, target, init, self.config) for init in inits), prior, bounds)
+        result = self._best_icp(source, target, inits, prior)
         if result is None:
             return None
         return np.asarray(result.transformation), result.fitness, result.inlier_rmse
