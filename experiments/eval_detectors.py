@@ -50,8 +50,9 @@ DETECTORS = ["oracle", "lift2d", "geometric", "bev", "votenet"]
 #: learned 3D detectors the target is for the better of the two.
 TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45}
 MAX_SECONDS = 2.0
-#: How each detector runs on the real TUM cabinet, which has no renderer masks.
-TUM = {"lift2d": ["detector.mask_provider=tum_yolo"], "geometric": [], "bev": [], "votenet": []}
+#: The detectors that run on the real TUM cabinet, which has no renderer masks (its scene gives lift2d the
+#: sequence's YOLO boxes).
+TUM = ("lift2d", "geometric", "bev", "votenet")
 QUIET = ["record.enabled=false", "progress=false"]
 #: Overrides that also shape the rendered frames (passed to ``semmap scene render`` too).
 FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
@@ -123,7 +124,7 @@ def tum_iou(out: Path, detectors: list[str], overrides: list[str]) -> pd.DataFra
     rows = []
     for detector in detectors:
         run_dir = out / f"tum_{detector}"
-        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}", *TUM[detector],
+        proc = launch(["scene=tum_fr3_cabinet", "registration=gt", f"detector={detector}",
                        *tum_overrides(overrides), *QUIET], run_dir, check=False)
         if proc.returncode:
             rows.append({"detector": detector, "status": "failed", "error": proc.stderr.strip()[-300:]})

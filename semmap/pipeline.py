@@ -147,6 +147,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
                   disable=not cfg.progress):
         with clock("source"):
             frame = source.frame(i)
+        if i == 0:
+            detector.check(frame)   # before any registration: a detector that cannot read the frames fails now
         with clock("registration"):
             report = registrar.step(frame)
         stamps.append(frame.timestamp)
@@ -157,11 +159,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
             fuse(frame, report.pose, report.trusted)
     with clock("registration"):
         poses = registrar.finish()
-    for frame, pose in zip(kept, poses if registrar.batch else []):
-        fuse(frame, pose)
-    kept.clear()
-    elapsed = time.perf_counter() - start
-
+    # the trajectories first: a later stage's failure must not lose a registration that took minutes
     estimated = Trajectory(np.array(stamps), poses)
     write_tum_trajectory(out / cfg.output.trajectory_est, estimated, header=f"{cfg.registration.method} estimate")
     metrics: dict[str, Any] = {"status": "ok", "scene": cfg.scene.name, "registration": cfg.registration.method,
@@ -173,6 +171,12 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         metrics.update(trajectory_errors(estimated, truth).as_dict())
     atomic_write_text(out / cfg.output.registration_log,
                       registration_log(registrar.reports, poses, truth).to_csv(index=False))
+    for frame, pose in zip(kept, poses if registrar.batch else []):
+        fuse(frame, pose)
+    kept.clear()
+    elapsed = time.perf_counter() - start
+    with clock("save"):   # the map before detection, for the same reason
+        world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
 
     with clock("detection"):
         objects = detector.detect(world)
@@ -191,8 +195,6 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         with clock("recording"):
             _log_results(rec, cfg, world, estimated, truth, objects, gt, scores)
             record.close_recording(rec, out / cfg.output.recording)
-    with clock("save"):
-        world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
     metrics.update({
         "frames_per_s": source.n_frames / elapsed if elapsed > 0 else 0.0,
         "registration_failures": registrar.failures,

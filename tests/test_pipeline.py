@@ -11,6 +11,7 @@ import numpy as np
 import open3d as o3d
 import pandas as pd
 import pytest
+import yaml
 
 from semmap.cli import main as semmap_main
 from semmap.io.benchbot import load_results
@@ -132,12 +133,43 @@ def test_unknown_registration_variant_fails_naming_the_options(tmp_path):
     assert "registration" in proc.stderr and "fgr_icp" in proc.stderr
 
 
-def test_lift2d_on_frames_without_masks_fails_naming_the_field(tmp_path):
-    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=lift2d"], tmp_path)
+def test_lift2d_on_frames_without_masks_fails_naming_the_field_before_registering(tmp_path):
+    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=multiway", "max_frames=3", "detector=lift2d",
+                            "detector.mask_provider=renderer"], tmp_path)
     assert proc.returncode == 2
     assert "detector.mask_provider" in proc.stderr and "Traceback" not in proc.stderr
     assert json.loads((out / "failure.json").read_text())["status"] == "failed"
     assert not (out / "metrics.json").exists()
+    assert not (out / "trajectory_est.txt").exists()   # it failed on the first frame, not after the registration
+
+
+def test_lift2d_on_the_tum_cabinet_reads_its_yolo_boxes_by_default(tmp_path):
+    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=4", "detector=lift2d",
+                            "detector.min_observations=1", "record.enabled=false"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert yaml.safe_load((out / ".hydra" / "config.yaml").read_text())["detector"]["mask_provider"] == "tum_yolo"
+    assert len(load_results(out / "results.json").object_map) > 0
+
+
+def test_a_failing_detection_keeps_the_trajectories_and_the_map(tmp_path, monkeypatch):
+    import semmap.pipeline as pipeline
+    from semmap.config import compose_config
+    from semmap.detection.base import Detector
+
+    class Broken(Detector):
+        def detect(self, world):
+            raise RuntimeError("detector broke")
+
+    monkeypatch.setattr(pipeline, "make_detector", lambda config: Broken(config))
+    cfg = compose_config("config", ["scene=miniroom_1", "registration=gt", "max_frames=3", "record.enabled=false",
+                                    "progress=false", *SMALL], pipeline.PipelineConfig)
+    with pytest.raises(RuntimeError, match="detector broke"):
+        pipeline.run(cfg, tmp_path)
+    assert len(read_tum_trajectory(tmp_path / "trajectory_est.txt")) == 3
+    assert len(read_tum_trajectory(tmp_path / "trajectory_gt.txt")) == 3
+    assert (tmp_path / "registration.csv").exists()
+    assert len(o3d.io.read_point_cloud(str(tmp_path / "map.ply")).points) > 100
+    assert not (tmp_path / "metrics.json").exists()
 
 
 def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_finished(tmp_path):

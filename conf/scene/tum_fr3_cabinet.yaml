@@ -1,12 +1,16 @@
 # @package _global_
 # Real Kinect data: 58 keyframes of TUM RGB-D fr3/cabinet with motion-capture poses (bundled).
-# The scene also sets how its frames are registered (a command-line registration.* override still wins):
+# The scene also sets how its frames are registered and where lift2d's masks come from (a command-line
+# registration.* or detector.* override still wins):
 # the keyframes are 0.67 s apart (median step 0.155 m and 6.7 degrees, at most 0.23 m and 17 degrees) and come
 # from a real Kinect. Each setting and what it changed is in the README ("The real TUM cabinet").
 scene:
   name: tum_fr3_cabinet
   kind: tum
   root: ""
+detector:
+  # a real camera has no renderer masks: lift2d reads the sequence's bundled YOLO boxes instead
+  mask_provider: tum_yolo
 registration:
   # the Kinect's floor is not flat in its depth and turned every step too far; snapped flat it does not
   snap_planes: 1

@@ -126,6 +126,11 @@ class Detector:
     def __init__(self, config: DetectorConfig):
         self.config = config
 
+    def check(self, frame: Frame) -> None:
+        """Raise ``InputError`` if this detector cannot read the scene's frames (``frame`` is its first). The
+        pipeline calls it before registering anything, so a misconfigured run fails in seconds, not after a
+        registration that may take many minutes."""
+
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
         """See one frame at its estimated pose (T_world_camera). Map-only detectors ignore it."""
 

@@ -70,11 +70,15 @@ class RendererMasks:
         self.step = config.stride
         self.rng = np.random.default_rng(config.seed)
 
-    def __call__(self, frame: Frame) -> list[Segment]:
+    def check(self, frame: Frame) -> None:
+        """Raise ``InputError`` if ``frame`` has no renderer masks (a real camera's frames)."""
         if frame.instance_ids is None or frame.class_ids is None:
             raise InputError(f"frame {frame.index} has no instance masks for lift2d's renderer mask provider; "
                              "use a synthetic scene, a sequence folder with instance/ and class/ masks, or set "
-                             "detector.mask_provider", field="detector.mask_provider")
+                             "detector.mask_provider (tum_yolo on the TUM cabinet)", field="detector.mask_provider")
+
+    def __call__(self, frame: Frame) -> list[Segment]:
+        self.check(frame)
         noise, rng = self.noise, self.rng
         ids, classes = frame.instance_ids, frame.class_ids
         pad = abs(noise.erode_px) + 1   # the crop around an instance holds its eroded or dilated mask
@@ -192,6 +196,12 @@ class Lift2dDetector(Detector):
         self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
         self._objects: list[FusedObject] = []
         self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
+
+    def check(self, frame: Frame) -> None:
+        """The mask provider's own ``check``, where it has one (a user's provider need not)."""
+        provider_check = getattr(self.provider, "check", None)
+        if provider_check is not None:
+            provider_check(frame)
 
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
         segments = self.provider(frame)
