@@ -176,7 +176,7 @@ def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_fi
     sweep = tmp_path / "sweep"
     args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=processes", "hydra.launcher.n_jobs=2",
             "scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=none,lift2d", "record.enabled=false",
-            f"hydra.sweep.dir={sweep}", "progress=false"]
+            "detector.mask_provider=renderer", f"hydra.sweep.dir={sweep}", "progress=false"]   # lift2d fails
     first = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr
     assert "sweep finished: 2 of 2 jobs done (1 ok, 1 failed)" in first.stdout + first.stderr
