@@ -409,18 +409,45 @@ def test_benchbot_class_share_moves_the_class_mix_towards_benchbots():
 def test_version_3_layouts_are_reproduced_seed_for_seed_by_its_settings():
     """The uniform draws and version 3's count ranges give the rooms the version 3 weights were trained on
     (seed 1000's classes as version 3 drew them)."""
-    v3 = RandomRoomConfig(benchbot_class_share=0.0, min_furniture=4, max_furniture=10, min_small=6, max_small=16)
+    v3 = RandomRoomConfig(benchbot_class_share=0.0, benchbot_size_share=0.0, min_furniture=4, max_furniture=10,
+                          min_small=6, max_small=16)
     assert random_ground_truth(1000, v3).classes == (
         "sink", "oven", "chair", "toilet", "refrigerator", "banana", "cup", "cell phone", "wine glass", "banana",
         "wine glass")
     assert len(random_ground_truth(1000)) > len(random_ground_truth(1000, v3))
 
 
+def test_version_4_layouts_are_reproduced_seed_for_seed_without_benchbot_boxes():
+    """``benchbot_size_share=0`` gives the rooms the version 4 weights were trained on (seed 1000 as version 4
+    drew it: its classes and its first boxes)."""
+    v4 = random_ground_truth(1000, RandomRoomConfig(benchbot_size_share=0.0))
+    assert v4.classes == ("tv", "chair", "table", "couch", "toilet", "refrigerator", "chair", "chair", "cup", "book",
+                          "bottle", "banana", "cup", "spoon", "apple", "bowl", "wine glass")
+    assert np.allclose(v4.extents[:3], [[1.405, 0.0682, 0.7946], [0.4428, 0.5759, 0.572], [0.9476, 1.5641, 0.7045]],
+                       atol=1e-4)
+    assert not v4.isgroup.any()
+
+
+def test_benchbot_boxes_cover_the_boxes_the_catalogue_ranges_miss_and_bring_book_stacks():
+    """Half of the objects take a jittered BenchBot box of their class, so BenchBot's cups (0.11-0.15 m, beyond the
+    catalogue's 0.1-0.13), its small basins and its book stacks (29 of 38 books) occur in the training rooms."""
+    from semmap.sources.synthetic.random_scene import benchbot_boxes
+
+    boxes = benchbot_boxes()
+    assert len(boxes["book"][0]) == 38 and int(boxes["book"][1].sum()) == 29
+    rooms = [random_ground_truth(seed) for seed in range(1000, 1040)]
+    books = [bool(g) for r in rooms for c, g in zip(r.classes, r.isgroup) if c == "book"]
+    assert 0.2 < np.mean(books) < 0.6   # half of the books from BenchBot's boxes, three in four of those stacks
+    assert all(not g for r in rooms for c, g in zip(r.classes, r.isgroup) if c != "book")
+    cups = np.array([e for r in rooms for c, e in zip(r.classes, r.extents) if c == "cup"])
+    assert (cups[:, :2].max(axis=1) > 0.135).any()   # wider than any catalogue cup
+
+
 def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused():
-    assert layout_key() == layout_key(RandomRoomConfig()) == "v4"
+    assert layout_key() == layout_key(RandomRoomConfig()) == "v5"
     mixed = parse_room_config(["benchbot_class_share=0.5", "max_small=28", "tuck_depth=[0.2, 0.4]"])
     assert mixed == RandomRoomConfig(benchbot_class_share=0.5, max_small=28, tuck_depth=(0.2, 0.4))
-    assert layout_key(mixed).startswith("v4-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
+    assert layout_key(mixed).startswith("v5-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
     with pytest.raises(ValueError, match="colour_share"):
         parse_room_config(["colour_share=1"])
     with pytest.raises(ValueError, match="max_small"):

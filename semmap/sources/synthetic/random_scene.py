@@ -12,7 +12,11 @@ and version 2 kept every piece of furniture apart. Version 4 (2026-12-15) draws 
 class frequencies of BenchBot's bundled ground truths instead of uniformly (``benchbot_class_share``: there
 chairs, bowls, plants, books, tables, cups and bottles are 73 % of the objects) and puts more objects in a room
 (6-14 pieces of furniture and 12-28 small objects instead of 4-10 and 6-16: a BenchBot miniroom holds 16-19
-objects in 16 m2). ``benchbot_class_share=0`` with the old count ranges gives version 3's layouts seed for seed.
+objects in 16 m2). Version 5 (2026-12-21) gives half of the objects the box of a random BenchBot object of
+their class, jittered (``benchbot_size_share``): the catalogue's size ranges cover only 170 of BenchBot's 340
+single objects (none of its 28 cups, 9 sinks or 7 clocks), and BenchBot labels 29 of its 38 books as stacks or
+rows, which no earlier version drew. ``benchbot_size_share=0`` gives version 4's layouts seed for seed, and with
+``benchbot_class_share=0`` and the old count ranges, version 3's.
 No twin layout is reused. ``layout_key`` names a configuration, so caches of rendered rooms never mix two.
 """
 
@@ -39,7 +43,7 @@ TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "ba
 #: Furniture classes that may stand on a top instead of the floor (BenchBot's TVs and most of its plants do).
 RAISED = ("tv", "potted plant")
 #: Bumped whenever the layouts a seed gives change, so caches of rendered rooms are keyed by it.
-LAYOUT_VERSION = 4
+LAYOUT_VERSION = 5
 
 
 @dataclass(frozen=True)
@@ -67,11 +71,20 @@ class RandomRoomConfig:
     #: Share of class draws (furniture and small objects alike) that follow the class frequencies of the bundled
     #: BenchBot ground truths instead of drawing every class equally often (0: the uniform draws of version 3).
     benchbot_class_share: float = 0.5
+    #: Share of objects that take the box of a random BenchBot ground-truth object of their class (its extent
+    #: jittered by ``benchbot_size_jitter`` per axis, its footprint turned by 90 degrees half of the time, and its
+    #: group flag: BenchBot labels 29 of its 38 books as stacks or rows) instead of a draw from the catalogue's
+    #: ranges (``shapes.typical_extent``), which cover only half of BenchBot's boxes. 0: version 4's draws.
+    benchbot_size_share: float = 0.5
+    benchbot_size_jitter: float = 0.15
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tuck_depth", tuple(self.tuck_depth))   # Hydra hands lists; keys compare tuples
         if not 0.0 <= self.benchbot_class_share <= 1.0:
             raise ValueError(f"random_room.benchbot_class_share must lie in [0, 1], got {self.benchbot_class_share}")
+        if not 0.0 <= self.benchbot_size_share <= 1.0 or not 0.0 <= self.benchbot_size_jitter < 1.0:
+            raise ValueError("random_room.benchbot_size_share must lie in [0, 1] and benchbot_size_jitter in [0, 1), "
+                             f"got {self.benchbot_size_share} and {self.benchbot_size_jitter}")
         if self.min_furniture > self.max_furniture or self.min_small > self.max_small:
             raise ValueError("random_room: a min_* count exceeds its max_*")
 
@@ -112,6 +125,34 @@ def benchbot_class_frequencies() -> dict[str, float]:
     return {name: counts[name] / total for name in DEFAULT_CLASS_LIST[:-1]}
 
 
+@lru_cache(maxsize=1)
+def benchbot_boxes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per class, the extents of the bundled BenchBot ground-truth objects (all ten environments, synonyms
+    resolved) and their group flags."""
+    from semmap.io.benchbot import load_ground_truths
+
+    boxes: dict[str, list] = {}
+    for _, gt in sorted(load_ground_truths().items()):
+        for cls, extent, group in zip(gt.classes, gt.extents, gt.isgroup):
+            boxes.setdefault(gt.synonyms.get(cls, cls), []).append((extent, bool(group)))
+    return {c: (np.array([e for e, _ in v]), np.array([g for _, g in v])) for c, v in boxes.items()}
+
+
+def _extent_draw(rng: np.random.Generator, cls: str, config: RandomRoomConfig) -> tuple[np.ndarray, bool]:
+    """A box for one object of ``cls`` and whether it is a group: a jittered BenchBot box with probability
+    ``benchbot_size_share`` (where BenchBot has the class), else the catalogue's. At share 0 no extra number is
+    drawn, so version 4's layouts are unchanged seed for seed."""
+    boxes = benchbot_boxes().get(cls) if config.benchbot_size_share > 0 else None
+    if boxes is None or rng.random() >= config.benchbot_size_share:
+        return typical_extent(cls, rng), False
+    i = int(rng.integers(len(boxes[0])))
+    jitter = config.benchbot_size_jitter
+    extent = boxes[0][i] * rng.uniform(1.0 - jitter, 1.0 + jitter, 3)
+    if rng.random() < 0.5:
+        extent = extent[[1, 0, 2]]
+    return extent, bool(boxes[1][i])
+
+
 def _class_draw(rng: np.random.Generator, classes: tuple[str, ...], n: int | None, share: float):
     """``n`` classes (one when ``None``) drawn from ``classes``: uniformly, or with ``share`` of the mass on
     BenchBot's frequencies. At share 0 the draw is numpy's unweighted one, so version 3 seeds are unchanged."""
@@ -132,25 +173,26 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
     rng = np.random.default_rng([seed, 1000])
     size = rng.uniform(config.min_side, config.max_side, 2)
     lo, hi = -size / 2, size / 2
-    classes, centroids, extents = [], [], []
+    classes, centroids, extents, groups = [], [], [], []
     placed: list[tuple[np.ndarray, np.ndarray]] = []
     start = np.array([rng.uniform(-0.3, 0.3) * size[0], rng.uniform(-0.3, 0.3) * size[1]])
     keep = (np.r_[start - 0.6, -1.0], np.r_[start + 0.6, 3.0])           # the robot's start stays free
 
-    def add(cls, ext, b_lo, b_hi):
+    def add(cls, ext, b_lo, b_hi, group=False):
         placed.append((b_lo, b_hi))
         classes.append(cls)
         centroids.append((b_lo + b_hi) / 2)
         extents.append(ext)
+        groups.append(group)
 
-    def place(cls, ext, z0, xy_lo, xy_hi, tries=40):
+    def place(cls, ext, z0, xy_lo, xy_hi, tries=40, group=False):
         for _ in range(tries):
             if np.any(xy_hi - xy_lo < ext[:2]):
                 return False
             xy = rng.uniform(xy_lo + ext[:2] / 2, xy_hi - ext[:2] / 2)
             b_lo, b_hi = np.r_[xy - ext[:2] / 2, z0], np.r_[xy + ext[:2] / 2, z0 + ext[2]]
             if _free(b_lo, b_hi, placed + [keep], 0.05):
-                add(cls, ext, b_lo, b_hi)
+                add(cls, ext, b_lo, b_hi, group)
                 return True
         return False
 
@@ -159,7 +201,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
         footprint by a share of its depth, free of everything else placed."""
         t_lo, t_hi = table
         for _ in range(int(rng.integers(1, config.max_tucked + 1))):
-            ext = typical_extent("chair", rng)
+            ext, _ = _extent_draw(rng, "chair", config)
             axis, side = int(rng.integers(2)), int(rng.integers(2))   # the table side the chair faces
             depth = ext[axis] * rng.uniform(*config.tuck_depth)
             lo_c = np.empty(3)
@@ -176,7 +218,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             if _free(lo_c, hi_c, [b for b in placed if b is not table] + [keep], 0.05):
                 add("chair", ext, lo_c, hi_c)
 
-    def along_wall(cls, ext, z0):
+    def along_wall(cls, ext, z0, group=False):
         """Place within 0.6 m of a random wall at height ``z0`` (the dresser adds a support if nothing is below)."""
         wall = int(rng.integers(4))
         band_lo, band_hi = lo.copy(), hi.copy()
@@ -185,12 +227,12 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             band_lo[axis] = hi[axis] - 0.6
         else:
             band_hi[axis] = lo[axis] + 0.6
-        return place(cls, ext, z0, band_lo, band_hi)
+        return place(cls, ext, z0, band_lo, band_hi, group=group)
 
     raised = []                                   # furniture-class objects that stand on a top, placed below
     for _ in range(int(rng.integers(config.min_furniture, config.max_furniture + 1))):
         cls = str(_class_draw(rng, FURNITURE, None, config.benchbot_class_share))
-        ext = typical_extent(cls, rng)
+        ext, _ = _extent_draw(rng, cls, config)   # BenchBot flags no furniture as a group
         if rng.random() < 0.5:  # swap footprint axes
             ext = ext[[1, 0, 2]]
         if cls in RAISED and ext[2] < 0.8 and rng.random() < config.raised_share:
@@ -203,15 +245,15 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
     n_small = int(rng.integers(config.min_small, config.max_small + 1))
     smalls = [(str(c), None) for c in _class_draw(rng, SMALL, n_small, config.benchbot_class_share)]
     for cls, ext in raised + smalls:
-        ext = typical_extent(cls, rng) if ext is None else ext
+        ext, group = _extent_draw(rng, cls, config) if ext is None else (ext, False)
         r = rng.random()
         if tops and cls in TABLETOP and r < 0.5:
             c, e = tops[int(rng.integers(len(tops)))]
-            place(cls, ext, c[2] + e[2] / 2, c[:2] - e[:2] / 2, c[:2] + e[:2] / 2)
+            place(cls, ext, c[2] + e[2] / 2, c[:2] - e[:2] / 2, c[:2] + e[:2] / 2, group=group)
         elif r < 0.5 + config.floating_share or cls in RAISED:
-            along_wall(cls, ext, float(rng.choice([0.45, 0.75, 0.9, 1.2, 1.5])))
+            along_wall(cls, ext, float(rng.choice([0.45, 0.75, 0.9, 1.2, 1.5])), group)
         else:
-            place(cls, ext, 0.0, lo + 0.05, hi - 0.05)
+            place(cls, ext, 0.0, lo + 0.05, hi - 0.05, group=group)
     yaw = rng.uniform(-np.pi, np.pi)
     start_pose = np.eye(4)
     start_pose[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
@@ -220,6 +262,6 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
                                        "object_labels": list(DEFAULT_CLASS_LIST[:-1])})
     n = len(classes)
     return GroundTruthMap(env, DEFAULT_CLASS_LIST, {}, tuple(classes), np.array(centroids).reshape(n, 3),
-                          np.array(extents).reshape(n, 3), np.zeros(n, bool),
+                          np.array(extents).reshape(n, 3), np.array(groups, bool).reshape(n),
                           tuple(f"random_{seed}_{i}_{c.replace(' ', '_')}" for i, c in enumerate(classes)),
                           start_pose, None)

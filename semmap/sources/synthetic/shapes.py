@@ -1493,8 +1493,10 @@ def clutter_mesh(kind: str, extent, rng: np.random.Generator, facing: int = 0) -
 
 #: Plausible (min, max) full extents (depth, width, height) per class, front at +x, from BenchBot's maps and
 #: catalogue furniture; some classes have two variants (open / closed laptop, standing / sitting person, chair /
-#: stool, dining / coffee table, whole toilet / bowl only). The ranges cover the per-class sizes in BenchBot's
-#: ground truths (widened 2026-12-14: chairs and toilets lower, tables 0.3-0.92 m, TVs and bottles smaller).
+#: stool, dining / coffee table, whole toilet / bowl only). Widened on 2026-12-14 towards the per-class sizes in
+#: BenchBot's ground truths (chairs and toilets lower, tables 0.3-0.92 m, TVs and bottles smaller), they still
+#: hold only 170 of its 340 single objects' boxes (footprint turned either way), so version 5 of the random
+#: layouts takes half of its boxes from BenchBot's own (``random_scene.benchbot_size_share``).
 _TYPICAL: dict[str, tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]] = {
     "bottle": (((0.06, 0.06, 0.13), (0.11, 0.11, 0.4)),),
     "cup": (((0.07, 0.07, 0.08), (0.1, 0.1, 0.12)), ((0.1, 0.07, 0.08), (0.13, 0.1, 0.12))),
