@@ -57,7 +57,7 @@ log = logging.getLogger("train_detector")
 #: The pipeline's default ``mapping.point_budget``: held-out and validation maps are thinned to it, as detect is.
 POINT_BUDGET = 500_000
 #: Peak thresholds tried on the validation rooms; candidates for the calibration fit are taken at the lowest.
-THRESHOLDS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3)
+THRESHOLDS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
 
 
 @dataclass
