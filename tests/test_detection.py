@@ -292,6 +292,18 @@ def test_calibrated_rows_never_exceed_one_and_keep_the_ranking_of_classes(rng):
     assert np.array_equal(probs.argmax(1), scores.argmax(1))
 
 
+def test_tum_yolo_boxes_refuse_frames_that_are_not_the_tum_cabinets(twin):
+    """The bundled YOLO boxes are read by frame index; on a twin's frame they would be the cabinet's boxes on
+    another image, so the provider refuses it, naming the field."""
+    frames, _ = twin
+    detector = make_detector(DetectorConfig(name="lift2d", mask_provider="tum_yolo"))
+    with pytest.raises(InputError, match="not the TUM cabinet's keyframe 0") as err:
+        detector.check(frames[0])
+    assert err.value.field == "detector.mask_provider"
+    with pytest.raises(InputError, match="keyframe 3"):
+        detector.observe(frames[3], frames[3].pose_gt)
+
+
 def test_bundled_lift2d_calibration_is_committed_and_lift2d_uses_it():
     calibration = bundled_calibration("lift2d")
     assert calibration is not None and calibration.temperature > 0

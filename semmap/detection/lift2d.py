@@ -148,15 +148,33 @@ class TumYoloBoxes:
 
     BOX_DEPTH_BAND = 0.3
 
+    #: A frame is the cabinet's keyframe ``index`` if its timestamp is this close to that keyframe's, seconds.
+    MAX_TIME_DIFFERENCE = 0.02
+
     def __init__(self, config: DetectorConfig):
-        from semmap.sources.tum import bundled_tum_cabinet_dir
+        from semmap.sources.tum import bundled_tum_cabinet_dir, load_tum_sequence
 
         self.root = bundled_tum_cabinet_dir()
         self.min_score = 0.3
+        sequence = load_tum_sequence(self.root)
+        self.timestamps, self.size = sequence.timestamps, (sequence.intrinsics.height, sequence.intrinsics.width)
+
+    def check(self, frame: Frame) -> None:
+        """Raise ``InputError`` unless ``frame`` is the cabinet's keyframe of its index (same timestamp and image
+        size): the boxes are read by index, and on any other sequence they would be silently wrong."""
+        index = frame.index
+        if not (0 <= index < len(self.timestamps)) or frame.depth.shape != self.size \
+                or abs(frame.timestamp - self.timestamps[index]) > self.MAX_TIME_DIFFERENCE:
+            expected = f"{self.timestamps[index]:.4f}" if 0 <= index < len(self.timestamps) else "none"
+            raise InputError(f"frame {index} (timestamp {frame.timestamp:.4f}, {frame.depth.shape[1]}x"
+                             f"{frame.depth.shape[0]}) is not the TUM cabinet's keyframe {index} (timestamp {expected}, "
+                             f"{self.size[1]}x{self.size[0]}); tum_yolo holds boxes for that sequence only",
+                             field="detector.mask_provider")
 
     def __call__(self, frame: Frame) -> list[Segment]:
         from semmap.sources.tum import load_yolo_boxes
 
+        self.check(frame)
         segments = []
         for x, y, w, h, score in load_yolo_boxes(self.root, frame.index):
             if score < self.min_score:
