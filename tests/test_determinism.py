@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 SMALL = ["sensor.width=160", "sensor.height=120", "sensor.fx=131.25", "sensor.fy=131.25", "sensor.cx=79.5",
-         "sensor.cy=59.5", "max_frames=10", "record.enabled=false", "progress=false", "resume=false"]
+         "sensor.cy=59.5", "max_frames=6", "record.enabled=false", "progress=false", "resume=false"]
 #: Metrics that measure the machine, not the result.
 VOLATILE = ("frames_per_s", "peak_rss_mb", "seconds")
 

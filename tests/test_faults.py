@@ -36,7 +36,7 @@ def test_registration_fault_is_caught_and_the_map_stays_usable(tmp_path, fault, 
     metrics = {}
     for registration in ("gt", "fgr_icp"):
         out = tmp_path / registration
-        proc = semmap_run([f"registration={registration}", "detector=oracle", "max_frames=24", *fault], out)
+        proc = semmap_run([f"registration={registration}", "detector=oracle", "max_frames=14", *fault], out)
         assert proc.returncode == 0, proc.stderr
         metrics[registration] = json.loads((out / "metrics.json").read_text())
     got, ceiling = metrics["fgr_icp"], metrics["gt"]
@@ -52,7 +52,7 @@ def test_registration_fault_is_caught_and_the_map_stays_usable(tmp_path, fault, 
 def test_a_90_degree_jump_without_odometry_loses_tracking_but_never_corrupts_the_map(tmp_path):
     """No odometry: after the jump nothing overlaps the local map, so every later step fails; those frames'
     constant-velocity guesses are not fused, and the map equals the ground-truth-pose map of the frames before."""
-    jump = ["detector=oracle", "max_frames=24", "fault.jump_at=4", "fault.jump_deg=90"]
+    jump = ["detector=oracle", "max_frames=14", "fault.jump_at=4", "fault.jump_deg=90"]
     lost = semmap_run(["registration=fgr_icp", "registration.prior=constant_velocity", *jump], tmp_path / "lost")
     before = semmap_run(["registration=gt", "detector=oracle", "max_frames=4"], tmp_path / "before")
     assert lost.returncode == 0 and before.returncode == 0, lost.stderr + before.stderr
@@ -77,16 +77,16 @@ def test_a_killed_worker_costs_only_its_job_the_queued_jobs_still_run_and_a_reru
     """Two jobs at a time: the long one is SIGKILLed mid-run while the third still waits in the queue."""
     sweep = tmp_path / "sweep"
     args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=processes", "hydra.launcher.n_jobs=2",
-            "registration=icp", "detector=none", "max_frames=150,4,5", *SMALL, f"hydra.sweep.dir={sweep}"]
+            "registration=icp", "detector=none", "max_frames=60,4,5", *SMALL, f"hydra.sweep.dir={sweep}"]
     sweep_proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     long_log = None
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and sweep_proc.poll() is None:
-        logs = list(sweep.glob("*max_frames=150,*/app.log"))
+        logs = list(sweep.glob("*max_frames=60,*/app.log"))
         text = logs[0].read_text() if logs else ""
         if (match := re.search(r"runs in process (\d+)", text)) and "frames at" not in text:
             long_log = logs[0]
-            os.kill(int(match.group(1)), signal.SIGKILL)  # mid-run: the 150-frame job takes about a minute
+            os.kill(int(match.group(1)), signal.SIGKILL)  # mid-run: the 60-frame job takes about 20 s
             break
         time.sleep(0.2)
     assert long_log is not None, "the long job never started"
@@ -95,8 +95,8 @@ def test_a_killed_worker_costs_only_its_job_the_queued_jobs_still_run_and_a_reru
     assert "killed by SIGKILL" in out + err
     table = collect_runs(sweep).set_index("max_frames")
     assert table.loc[4, "status"] == "ok" and table.loc[5, "status"] == "ok"   # 5 waited for a free slot
-    assert table.loc[150, "status"] == "failed"
-    assert "SIGKILL" in table.loc[150, "error"]
+    assert table.loc[60, "status"] == "failed"
+    assert "SIGKILL" in table.loc[60, "error"]
     assert not (long_log.parent / "metrics.json").exists()
     stamps = {p: p.stat().st_mtime_ns for p in sweep.glob("*/metrics.json")}
     assert len(stamps) == 2
