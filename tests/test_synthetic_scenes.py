@@ -19,6 +19,7 @@ from semmap.sources.synthetic.generate import RenderJob, build_job_scene, render
 from semmap.sources.synthetic.paths import FloorView, FreeSpace, PathConfig, base_from_pose
 from semmap.sources.synthetic.random_scene import (FURNITURE, RandomRoomConfig, benchbot_class_frequencies,
                                                    layout_key, parse_room_config, random_ground_truth)
+from semmap.sources.synthetic.random_scene import SMALL as SMALL_CLASSES
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig
 from semmap.sources.synthetic.scene import (
     KIND_CLUTTER, KIND_OBJECT, KIND_SUPPORT, WALL_MOUNTABLE, build_scene, floating_objects,
@@ -409,8 +410,8 @@ def test_benchbot_class_share_moves_the_class_mix_towards_benchbots():
 def test_version_3_layouts_are_reproduced_seed_for_seed_by_its_settings():
     """The uniform draws and version 3's count ranges give the rooms the version 3 weights were trained on
     (seed 1000's classes as version 3 drew them)."""
-    v3 = RandomRoomConfig(benchbot_class_share=0.0, benchbot_size_share=0.0, min_furniture=4, max_furniture=10,
-                          min_small=6, max_small=16)
+    v3 = RandomRoomConfig(benchbot_class_share=0.0, benchbot_size_share=0.0, cluster_share=0.0, min_furniture=4,
+                          max_furniture=10, min_small=6, max_small=16)
     assert random_ground_truth(1000, v3).classes == (
         "sink", "oven", "chair", "toilet", "refrigerator", "banana", "cup", "cell phone", "wine glass", "banana",
         "wine glass")
@@ -418,14 +419,52 @@ def test_version_3_layouts_are_reproduced_seed_for_seed_by_its_settings():
 
 
 def test_version_4_layouts_are_reproduced_seed_for_seed_without_benchbot_boxes():
-    """``benchbot_size_share=0`` gives the rooms the version 4 weights were trained on (seed 1000 as version 4
-    drew it: its classes and its first boxes)."""
-    v4 = random_ground_truth(1000, RandomRoomConfig(benchbot_size_share=0.0))
+    """``benchbot_size_share=0`` (and no clusters) gives the rooms the version 4 weights were trained on (seed
+    1000 as version 4 drew it: its classes and its first boxes)."""
+    v4 = random_ground_truth(1000, RandomRoomConfig(benchbot_size_share=0.0, cluster_share=0.0))
     assert v4.classes == ("tv", "chair", "table", "couch", "toilet", "refrigerator", "chair", "chair", "cup", "book",
                           "bottle", "banana", "cup", "spoon", "apple", "bowl", "wine glass")
     assert np.allclose(v4.extents[:3], [[1.405, 0.0682, 0.7946], [0.4428, 0.5759, 0.572], [0.9476, 1.5641, 0.7045]],
                        atol=1e-4)
     assert not v4.isgroup.any()
+
+
+def test_version_5_layouts_are_reproduced_seed_for_seed_without_clusters():
+    """``cluster_share=0`` gives the rooms the version 5 weights were trained on (seed 1000 as version 5 drew it)."""
+    v5 = random_ground_truth(1000, RandomRoomConfig(cluster_share=0.0))
+    assert v5.classes == ("tv", "table", "potted plant", "chair", "chair", "person", "oven", "sink", "bottle", "cup",
+                          "book", "bottle", "mouse", "bowl", "banana", "cup", "spoon", "apple", "wine glass", "bottle",
+                          "spoon", "fork", "bottle")
+    assert np.allclose(v5.extents[:3], [[0.551, 0.2145, 0.4565], [1.2766, 0.7235, 0.4399], [0.8293, 0.5233, 1.8561]],
+                       atol=1e-4)
+
+
+def _small_neighbour_share(room, radius: float = 0.35) -> float:
+    """The share of a room's small objects with another small object's centre within ``radius`` (xy and z)."""
+    c = room.centroids[[i for i, cls in enumerate(room.classes) if cls in SMALL_CLASSES]]
+    if len(c) < 2:
+        return np.nan
+    d = np.linalg.norm(c[:, None] - c[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    return float(np.mean(d.min(axis=1) < radius))
+
+
+def test_clusters_set_small_objects_close_together_as_benchbot_does():
+    """Half of the small objects in BenchBot's houses have a neighbour within 0.35 m (a set table, a kitchen
+    counter); version 5 rooms almost never did. Small objects stay apart by at least ``cluster_gap``."""
+    houses = [g for k, g in load_ground_truths().items() if k.startswith("house")]
+    assert np.mean([_small_neighbour_share(g) for g in houses]) > 0.4
+    clustered = [random_ground_truth(s) for s in range(1000, 1040)]
+    spread = [random_ground_truth(s, RandomRoomConfig(cluster_share=0.0)) for s in range(1000, 1040)]
+    assert np.nanmean([_small_neighbour_share(r) for r in spread]) < 0.1
+    assert np.nanmean([_small_neighbour_share(r) for r in clustered]) > 0.25
+    for room in clustered:
+        lo, hi = room.centroids - room.extents / 2, room.centroids + room.extents / 2
+        small = [i for i, cls in enumerate(room.classes) if cls in SMALL_CLASSES]
+        for a, i in enumerate(small):
+            for j in small[a + 1:]:
+                gap = np.maximum(lo[i] - hi[j], lo[j] - hi[i]).max()
+                assert gap >= RandomRoomConfig().cluster_gap - 1e-9, (room.environment.key, i, j)
 
 
 def test_benchbot_boxes_cover_the_boxes_the_catalogue_ranges_miss_and_bring_book_stacks():
@@ -444,10 +483,10 @@ def test_benchbot_boxes_cover_the_boxes_the_catalogue_ranges_miss_and_bring_book
 
 
 def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused():
-    assert layout_key() == layout_key(RandomRoomConfig()) == "v5"
+    assert layout_key() == layout_key(RandomRoomConfig()) == "v6"
     mixed = parse_room_config(["benchbot_class_share=0.5", "max_small=28", "tuck_depth=[0.2, 0.4]"])
     assert mixed == RandomRoomConfig(benchbot_class_share=0.5, max_small=28, tuck_depth=(0.2, 0.4))
-    assert layout_key(mixed).startswith("v5-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
+    assert layout_key(mixed).startswith("v6-") and layout_key(mixed) != layout_key(replace(mixed, max_small=27))
     with pytest.raises(ValueError, match="colour_share"):
         parse_room_config(["colour_share=1"])
     with pytest.raises(ValueError, match="max_small"):
@@ -456,6 +495,10 @@ def test_layout_keys_name_each_configuration_and_bad_layout_options_are_refused(
         RandomRoomConfig(benchbot_class_share=1.5)
     with pytest.raises(ValueError, match="min_"):
         RandomRoomConfig(min_small=9, max_small=3)
+    with pytest.raises(ValueError, match="cluster_share"):
+        RandomRoomConfig(cluster_share=-0.1)
+    with pytest.raises(ValueError, match="clusters"):
+        RandomRoomConfig(clusters=(3, 2))
 
 
 def test_random_room_renders_like_a_twin(tmp_path):

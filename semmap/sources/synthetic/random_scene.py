@@ -15,8 +15,12 @@ chairs, bowls, plants, books, tables, cups and bottles are 73 % of the objects) 
 objects in 16 m2). Version 5 (2026-12-21) gives half of the objects the box of a random BenchBot object of
 their class, jittered (``benchbot_size_share``): the catalogue's size ranges cover only 170 of BenchBot's 340
 single objects (none of its 28 cups, 9 sinks or 7 clocks), and BenchBot labels 29 of its 38 books as stacks or
-rows, which no earlier version drew. ``benchbot_size_share=0`` gives version 4's layouts seed for seed, and with
-``benchbot_class_share=0`` and the old count ranges, version 3's.
+rows, which no earlier version drew. Version 6 (2026-12-21) puts a share of the small objects into two or three
+dense clusters (``cluster_share``): on a table top or on a counter along a wall, a few centimetres apart, as
+BenchBot sets its tables and kitchen counters (house:1 has 11 bowls, cups and bottles on one table, most 0.2-0.3 m
+apart); version 5 spread them over every top and wall, and the ``bev`` network found none of the twins' 28 cups.
+``cluster_share=0`` gives version 5's layouts seed for seed, ``benchbot_size_share=0`` with it version 4's, and
+with ``benchbot_class_share=0`` and the old count ranges, version 3's.
 No twin layout is reused. ``layout_key`` names a configuration, so caches of rendered rooms never mix two.
 """
 
@@ -43,7 +47,7 @@ TABLETOP = ("bottle", "cup", "knife", "bowl", "wine glass", "fork", "spoon", "ba
 #: Furniture classes that may stand on a top instead of the floor (BenchBot's TVs and most of its plants do).
 RAISED = ("tv", "potted plant")
 #: Bumped whenever the layouts a seed gives change, so caches of rendered rooms are keyed by it.
-LAYOUT_VERSION = 5
+LAYOUT_VERSION = 6
 
 
 @dataclass(frozen=True)
@@ -77,14 +81,29 @@ class RandomRoomConfig:
     #: ranges (``shapes.typical_extent``), which cover only half of BenchBot's boxes. 0: version 4's draws.
     benchbot_size_share: float = 0.5
     benchbot_size_jitter: float = 0.15
+    #: Share of small objects that go into ``clusters`` (two or three, drawn per room) instead of being spread: each
+    #: cluster fills a table top (with probability ``cluster_table_share`` where the room has a table) or a
+    #: counter-height strip along a wall (``cluster_strip`` length and depth, metres), its members at least
+    #: ``cluster_gap`` apart. 0: version 5's placements.
+    cluster_share: float = 0.6
+    clusters: tuple[int, int] = (2, 3)
+    cluster_table_share: float = 0.5
+    cluster_strip: tuple[float, float, float, float] = (0.8, 2.0, 0.4, 0.6)
+    cluster_gap: float = 0.02
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tuck_depth", tuple(self.tuck_depth))   # Hydra hands lists; keys compare tuples
+        for name in ("tuck_depth", "clusters", "cluster_strip"):   # Hydra hands lists; keys compare tuples
+            object.__setattr__(self, name, tuple(getattr(self, name)))
         if not 0.0 <= self.benchbot_class_share <= 1.0:
             raise ValueError(f"random_room.benchbot_class_share must lie in [0, 1], got {self.benchbot_class_share}")
         if not 0.0 <= self.benchbot_size_share <= 1.0 or not 0.0 <= self.benchbot_size_jitter < 1.0:
             raise ValueError("random_room.benchbot_size_share must lie in [0, 1] and benchbot_size_jitter in [0, 1), "
                              f"got {self.benchbot_size_share} and {self.benchbot_size_jitter}")
+        if not 0.0 <= self.cluster_share <= 1.0 or not 0.0 <= self.cluster_table_share <= 1.0:
+            raise ValueError("random_room.cluster_share and cluster_table_share must lie in [0, 1], got "
+                             f"{self.cluster_share} and {self.cluster_table_share}")
+        if not 1 <= self.clusters[0] <= self.clusters[1]:
+            raise ValueError(f"random_room.clusters must be [min, max] with 1 <= min <= max, got {list(self.clusters)}")
         if self.min_furniture > self.max_furniture or self.min_small > self.max_small:
             raise ValueError("random_room: a min_* count exceeds its max_*")
 
@@ -185,13 +204,13 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
         extents.append(ext)
         groups.append(group)
 
-    def place(cls, ext, z0, xy_lo, xy_hi, tries=40, group=False):
+    def place(cls, ext, z0, xy_lo, xy_hi, tries=40, group=False, pad=0.05):
         for _ in range(tries):
             if np.any(xy_hi - xy_lo < ext[:2]):
                 return False
             xy = rng.uniform(xy_lo + ext[:2] / 2, xy_hi - ext[:2] / 2)
             b_lo, b_hi = np.r_[xy - ext[:2] / 2, z0], np.r_[xy + ext[:2] / 2, z0 + ext[2]]
-            if _free(b_lo, b_hi, placed + [keep], 0.05):
+            if _free(b_lo, b_hi, placed + [keep], pad):
                 add(cls, ext, b_lo, b_hi, group)
                 return True
         return False
@@ -229,6 +248,25 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
             band_hi[axis] = lo[axis] + 0.6
         return place(cls, ext, z0, band_lo, band_hi, group=group)
 
+    def cluster_area():
+        """Where one cluster goes: a table top, or a counter-height strip along a random wall (the dresser puts
+        a counter under it); (height, xy_lo, xy_hi)."""
+        if tops and rng.random() < config.cluster_table_share:
+            c, e = tops[int(rng.integers(len(tops)))]
+            return c[2] + e[2] / 2, c[:2] - e[:2] / 2, c[:2] + e[:2] / 2
+        length_lo, length_hi, depth_lo, depth_hi = config.cluster_strip
+        wall = int(rng.integers(4))
+        axis, other = wall % 2, 1 - wall % 2
+        length, depth = rng.uniform(length_lo, length_hi), rng.uniform(depth_lo, depth_hi)
+        a_lo, a_hi = lo + 0.05, hi - 0.05
+        start = rng.uniform(a_lo[other], max(a_hi[other] - length, a_lo[other]))
+        a_lo[other], a_hi[other] = start, min(start + length, a_hi[other])
+        if wall >= 2:
+            a_lo[axis] = a_hi[axis] - depth
+        else:
+            a_hi[axis] = a_lo[axis] + depth
+        return float(rng.uniform(0.72, 0.95)), a_lo, a_hi
+
     raised = []                                   # furniture-class objects that stand on a top, placed below
     for _ in range(int(rng.integers(config.min_furniture, config.max_furniture + 1))):
         cls = str(_class_draw(rng, FURNITURE, None, config.benchbot_class_share))
@@ -236,7 +274,7 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
         if rng.random() < 0.5:  # swap footprint axes
             ext = ext[[1, 0, 2]]
         if cls in RAISED and ext[2] < 0.8 and rng.random() < config.raised_share:
-            raised.append((cls, ext))
+            raised.append((cls, (ext, False)))
         elif cls == "sink" and ext[2] < 0.5:      # a basin sits in a counter
             along_wall(cls, ext, float(rng.uniform(0.75, 0.92)))
         elif place(cls, ext, 0.0, lo + 0.05, hi - 0.05) and cls == "table" and rng.random() < config.tucked_share:
@@ -244,8 +282,19 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
     tops = [(c, e) for c, e, k in zip(centroids, extents, classes) if k in ("table", "sink") and e[2] < 1.2]
     n_small = int(rng.integers(config.min_small, config.max_small + 1))
     smalls = [(str(c), None) for c in _class_draw(rng, SMALL, n_small, config.benchbot_class_share)]
-    for cls, ext in raised + smalls:
-        ext, group = _extent_draw(rng, cls, config) if ext is None else (ext, False)
+    if config.cluster_share > 0:                  # no extra draw at share 0: version 5's layouts stay
+        into = rng.random(len(smalls)) < config.cluster_share
+        members = [c for (c, _), k in zip(smalls, into) if k]
+        smalls = [item for item, k in zip(smalls, into) if not k]
+        n_clusters = int(rng.integers(config.clusters[0], config.clusters[1] + 1))
+        for chunk in np.array_split(np.array(members, dtype=object), min(n_clusters, max(len(members), 1))):
+            z0, a_lo, a_hi = cluster_area()
+            for cls in chunk:                     # what does not fit is spread as in version 5
+                ext, group = _extent_draw(rng, str(cls), config)
+                if not place(str(cls), ext, z0, a_lo, a_hi, group=group, pad=config.cluster_gap):
+                    smalls.append((str(cls), (ext, group)))
+    for cls, box in raised + smalls:              # box: (extent, group), or None to draw one now
+        ext, group = _extent_draw(rng, cls, config) if box is None else box
         r = rng.random()
         if tops and cls in TABLETOP and r < 0.5:
             c, e = tops[int(rng.integers(len(tops)))]
