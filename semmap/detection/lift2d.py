@@ -163,13 +163,14 @@ class TumYoloBoxes:
         """Raise ``InputError`` unless ``frame`` is the cabinet's keyframe of its index (same timestamp and image
         size): the boxes are read by index, and on any other sequence they would be silently wrong."""
         index = frame.index
-        if not (0 <= index < len(self.timestamps)) or frame.depth.shape != self.size \
+        known = 0 <= index < len(self.timestamps)
+        if not known or frame.depth.shape != self.size \
                 or abs(frame.timestamp - self.timestamps[index]) > self.MAX_TIME_DIFFERENCE:
-            expected = f"{self.timestamps[index]:.4f}" if 0 <= index < len(self.timestamps) else "none"
-            raise InputError(f"frame {index} (timestamp {frame.timestamp:.4f}, {frame.depth.shape[1]}x"
-                             f"{frame.depth.shape[0]}) is not the TUM cabinet's keyframe {index} (timestamp {expected}, "
-                             f"{self.size[1]}x{self.size[0]}); tum_yolo holds boxes for that sequence only",
-                             field="detector.mask_provider")
+            expected = f"{self.timestamps[index]:.4f}" if known else "none"
+            height, width = frame.depth.shape
+            raise InputError(f"frame {index} (timestamp {frame.timestamp:.4f}, {width}x{height}) is not the TUM "
+                             f"cabinet's keyframe {index} (timestamp {expected}, {self.size[1]}x{self.size[0]}); "
+                             "tum_yolo holds boxes for that sequence only", field="detector.mask_provider")
 
     def __call__(self, frame: Frame) -> list[Segment]:
         from semmap.sources.tum import load_yolo_boxes
