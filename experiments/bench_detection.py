@@ -35,7 +35,7 @@ log = logging.getLogger("bench_detection")
 
 #: The issue's bound on a detector's inference per map, seconds.
 MAX_SECONDS = 2.0
-DETECTORS = ("oracle", "lift2d", "geometric", "bev", "votenet")
+DETECTORS = ("oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
 DEFAULTS = ("scene=house_5", "path=explore", "path.max_frames=1000")
 
 

@@ -1,6 +1,6 @@
 """Every detector on the twins, scored by OMQ, with the targets of issue 5 beside the measured numbers.
 
-    python experiments/eval_detectors.py                           # 10 twins x 5 detectors x {gt, fgr_icp}
+    python experiments/eval_detectors.py                           # 10 twins x 6 detectors x {gt, fgr_icp}
     python experiments/eval_detectors.py --scenes miniroom_1 --registrations gt --max-frames 100
     python experiments/eval_detectors.py --detectors bev --registrations fgr_icp --trajectories OLD --out NEW
 
@@ -17,9 +17,9 @@ re-running skips finished jobs and failed jobs are marked:
   sees the same map errors. ``--trajectories OLD`` replays the trajectories of an earlier eval folder instead
   of registering again (a retrained detector on the very poses of an earlier table).
 
-The table averages OMQ over miniroom:1-5 and over house:1-5 per detector and registration, with each
-detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and lift2d
-plus the final detect). Then every detector that needs no renderer masks (``lift2d`` on the sequence's
+The table averages OMQ and avg FP quality over miniroom:1-5 and over house:1-5 per detector and registration,
+with each detector's detection time per map (``seconds.detection`` of the run: the per-frame work of oracle and
+lift2d plus the final detect). Then every detector that needs no renderer masks (``lift2d`` on the sequence's
 bundled YOLO boxes) runs on the real TUM cabinet with ground-truth poses and the ``detector.*`` overrides given
 (other weights, a class prior), and the IoU of its best box with the measured cabinet cuboid is reported
 (axis-aligned, as OMQ scores it; the cuboid's yaw is ignored).
@@ -45,14 +45,14 @@ from semmap.tables import collect_runs, markdown
 
 log = logging.getLogger("eval_detectors")
 SCENES = [f"miniroom_{i}" for i in range(1, 6)] + [f"house_{i}" for i in range(1, 6)]
-DETECTORS = ["oracle", "lift2d", "geometric", "bev", "votenet"]
+DETECTORS = ["oracle", "lift2d", "geometric", "bev", "votenet", "ensemble"]
 #: OMQ each detector should reach (issue 5), averaged over a scene family with ground-truth poses; for the
-#: learned 3D detectors the target is for the better of the two.
-TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45}
+#: learned 3D detectors (and the ensemble of bev and geometric) the target is for the best of them.
+TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45, "ensemble": 0.45}
 MAX_SECONDS = 2.0
 #: The detectors that run on the real TUM cabinet, which has no renderer masks (its scene gives lift2d the
 #: sequence's YOLO boxes).
-TUM = ("lift2d", "geometric", "bev", "votenet")
+TUM = ("lift2d", "geometric", "bev", "votenet", "ensemble")
 QUIET = ["record.enabled=false", "progress=false"]
 #: Overrides that also shape the rendered frames (passed to ``semmap scene render`` too).
 FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
@@ -62,7 +62,8 @@ EXCLUDE = ("hydra.job.config.override_dirname.exclude_keys=[" + ",".join(
 
 
 def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
-    """Mean OMQ per scene family for each (registration, detector) in ``runs``; ``registration`` relabels."""
+    """Mean OMQ and avg FP quality (the labels' cost on false positives, which calibration is for) per scene
+    family for each (registration, detector) in ``runs``; ``registration`` relabels."""
     rows = []
     if runs.empty:
         return pd.DataFrame(rows)
@@ -77,6 +78,7 @@ def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFra
         for family in ("miniroom", "house"):
             part = done[done["family"] == family]
             row[f"omq_{family}"] = float(part["omq"].mean()) if len(part) else None
+            row[f"fp_quality_{family}"] = float(part["avg_fp_quality"].mean()) if len(part) else None
             row[f"n_{family}"] = len(part)
         row["detect_s_mean"] = float(done["seconds.detection"].mean()) if len(done) else None
         row["detect_s_max"] = float(done["seconds.detection"].max()) if len(done) else None

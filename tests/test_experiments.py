@@ -109,6 +109,24 @@ def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_pa
     assert table.loc["house", "omq"] == 0.0 and table.loc["house", "fn"] == 2
 
 
+def test_eval_detectors_summary_averages_omq_and_fp_quality_per_family_over_the_ok_jobs(tmp_path):
+    from semmap.tables import collect_runs
+
+    jobs = {"miniroom_1": (0.2, 0.5, "ok"), "miniroom_2": (0.4, 0.9, "ok"), "house_1": (0.1, 0.3, "ok"),
+            "house_2": (0.9, 0.9, "failed")}
+    for scene, (omq, fp_quality, status) in jobs.items():
+        job = tmp_path / f"scene={scene}"
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "overrides.yaml").write_text(f"- scene={scene}\n- detector=bev\n- registration=gt\n")
+        (job / "metrics.json").write_text(json.dumps({"status": status, "omq": omq, "avg_fp_quality": fp_quality,
+                                                      "seconds": {"detection": 0.5}}))
+    row = _script("eval_detectors").summarise(collect_runs(tmp_path)).iloc[0]
+    assert (row["jobs"], row["ok"], row["n_miniroom"], row["n_house"]) == (4, 3, 2, 1)
+    assert row["omq_miniroom"] == pytest.approx(0.3) and row["fp_quality_miniroom"] == pytest.approx(0.7)
+    assert row["omq_house"] == pytest.approx(0.1) and row["fp_quality_house"] == pytest.approx(0.3)
+    assert row["target_omq"] == 0.45
+
+
 def test_the_incremental_ceiling_takes_the_true_steps_and_the_odometrys_into_and_out_of_a_blind_frame():
     import dataclasses
 

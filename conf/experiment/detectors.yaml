@@ -8,7 +8,7 @@ hydra:
     n_jobs: 2
   sweeper:
     params:
-      detector: oracle,lift2d,geometric
+      detector: oracle,lift2d,geometric,bev,votenet,ensemble
       registration: gt,fgr_icp
   sweep:
     dir: outputs/multirun/detectors/${now:%Y-%m-%d_%H-%M-%S}

@@ -27,7 +27,7 @@ OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "backgroun
 #: The challenge classes a 10-class SUN RGB-D detector (the report's VoteNet) knows.
 SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
 
-DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev", "votenet")
+DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
 LABEL_MODES = ("calibrated", "scores", "one_hot")
 #: ``detector.class_prior`` values (``semmap.detection.priors``).
 CLASS_PRIORS = ("none", "benchbot")
@@ -86,7 +86,8 @@ class DetectorConfig:
     #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
     associate_iou: float = 0.3
     associate_voxel: float = 0.05
-    #: ``geometric``, ``bev``, ``votenet``: path of the weights (empty: the bundled ones).
+    #: ``geometric``, ``bev``, ``votenet``: path of the weights; ``ensemble``: of its routing (class -> member).
+    #: Empty: the bundled ones.
     weights: str = ""
     #: ``benchbot``: each object's class probabilities are moved from the class prior the detector was fitted
     #: under (its training rooms') to that of BenchBot's develop ground truths, leaving out the mapped

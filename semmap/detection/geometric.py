@@ -60,7 +60,7 @@ import numpy as np
 import open3d as o3d
 from scipy import ndimage
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, box_from_points, finalise
+from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, PointMapDetector, box_from_points, finalise
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)
@@ -484,16 +484,15 @@ class GeometricClassifier:
         return e / e.sum(1, keepdims=True)
 
 
-class GeometricDetector(Detector):
+class GeometricDetector(PointMapDetector):
     """Plane removal, connected-component clusters, cuboids, and an MLP over shape and colour features."""
 
     def __init__(self, config: DetectorConfig):
         super().__init__(config)
         self.classifier = GeometricClassifier.load(config.weights)
 
-    def detect(self, world) -> ObjectMap:
+    def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
         start = time.perf_counter()
-        points, colors = world.budgeted_points(self.config.seed)  # mapping.point_budget caps what it sees
         seg = segment(points, colors, self.config.min_points, self.config.bound_percentile, self.config.seed)
         segmented = time.perf_counter()
         probs = self.classifier.probabilities(seg.features) if len(seg) else np.zeros((0, len(CLASSIFIER_LABELS)))
