@@ -87,8 +87,9 @@ def test_the_bundled_ensemble_reports_each_class_from_its_member_on_the_same_poi
     ensemble = make_detector(config)
     together = ensemble.detect(room)
     points, colors = room.budgeted_points(config.seed)
-    expected = route({m: d.detect_points(points, colors) for m, d in ensemble.members.items()}, ensemble.routing)
+    alone = {m: d.detect_points(points, colors) for m, d in ensemble.members.items()}
+    expected = route(alone, ensemble.routing)
     assert len(together) > 0 and np.array_equal(together.centroids, expected.centroids)
-    top = np.asarray(OBJECT_CLASSES)[together.label_probs[:, :len(OBJECT_CLASSES)].argmax(1)]
-    members = {ensemble.routing[c] for c in top}
-    assert members <= set(ensemble.members)
+    contributed = {m for m, objects in alone.items()
+                   if any(np.all(objects.centroids == c, axis=1).any() for c in together.centroids)}
+    assert contributed == {"bev", "geometric"}   # room 5003 has furniture and hand-sized objects
