@@ -36,9 +36,9 @@ log = logging.getLogger("fit_ensemble")
 MAX_PASSES = 5
 
 
-def member_maps(rooms, members: list[str], progress: bool) -> tuple[list[dict], list[float]]:
-    """Each member's object map of each room's budgeted points, and each room's summed detection seconds."""
-    detectors = {m: make_detector(DetectorConfig(name=m)) for m in members}
+def member_maps(rooms, detectors: dict, progress: bool) -> tuple[list[dict], list[float]]:
+    """Each member detector's object map of each room's budgeted points, and each room's summed detection
+    seconds."""
     maps, seconds = [], []
     for room in tqdm(rooms, desc="detect", unit="room", disable=not progress):
         points, colors = budgeted(room.points, room.colors)
@@ -140,8 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     progress = not args.no_progress
     val = [load_room(s, args) for s in tqdm(args.val_seeds, desc="val rooms", disable=not progress)]
     held = [load_room(s, args) for s in tqdm(args.held_seeds, desc="held rooms", disable=not progress)]
-    val_maps, val_seconds = member_maps(val, args.members, progress)
-    held_maps, held_seconds = member_maps(held, args.members, progress)
+    detectors = {m: make_detector(DetectorConfig(name=m)) for m in args.members}
+    val_maps, val_seconds = member_maps(val, detectors, progress)
+    held_maps, held_seconds = member_maps(held, detectors, progress)
     routing, moves = fit_routing(val, val_maps, args.members, progress)
     results = {m: scores(held, held_maps, {c: m for c in OBJECT_CLASSES}) for m in args.members}
     results["ensemble"] = scores(held, held_maps, routing)

@@ -29,8 +29,8 @@ LEARNED = ("geometric", "bev", "votenet", "ensemble")
 def model_files(name: str, weights: str = "", class_prior: str = "none") -> list[Path]:
     """The files detector ``name``'s results depend on beyond its config: its weights (``weights``, or the
     bundled ones; an ensemble's routing and then its members' files), its bundled calibration, where it has
-    them, and with a ``class_prior`` the training rooms' class counts. A resumed sweep hashes their contents with the config, so retrained weights (or
-    recounted layouts) rerun the jobs that used the old ones."""
+    them, and with a ``class_prior`` the training rooms' class counts. A resumed sweep hashes their contents
+    with the config, so retrained weights (or recounted layouts) rerun the jobs that used the old ones."""
     from semmap.detection.calibration import bundled_calibration_path
     from semmap.detection.priors import training_counts_path
 
