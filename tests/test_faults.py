@@ -26,20 +26,21 @@ def semmap_run(args, out, small=tuple(SMALL), **kwargs):
                           capture_output=True, text=True, timeout=600, **kwargs)
 
 
+@pytest.mark.parametrize("registration", ["fgr_icp", "online"])
 @pytest.mark.parametrize("fault,failures,jumps", [
     (["fault.swap_at=8"], 1, 0),                            # two frames out of order: their odometry disagrees
     (["fault.blank_at=6", "fault.blank_frames=4"], 4, 0),   # no depth: nothing to register
     (["fault.jump_at=4", "fault.jump_deg=90"], 1, 1),       # a 90 degree turn between two frames: no overlap
 ], ids=["swapped_pair", "no_depth", "jump_90"])
-def test_registration_fault_is_caught_and_the_map_stays_usable(tmp_path, fault, failures, jumps):
+def test_registration_fault_is_caught_and_the_map_stays_usable(tmp_path, fault, failures, jumps, registration):
     """OMQ is compared with ground-truth poses on the same faulty frames: what registration lost, not the view."""
     metrics = {}
-    for registration in ("gt", "fgr_icp"):
-        out = tmp_path / registration
-        proc = semmap_run([f"registration={registration}", "detector=oracle", "max_frames=14", *fault], out)
+    for method in ("gt", registration):
+        out = tmp_path / method
+        proc = semmap_run([f"registration={method}", "detector=oracle", "max_frames=14", *fault], out)
         assert proc.returncode == 0, proc.stderr
-        metrics[registration] = json.loads((out / "metrics.json").read_text())
-    got, ceiling = metrics["fgr_icp"], metrics["gt"]
+        metrics[method] = json.loads((out / "metrics.json").read_text())
+    got, ceiling = metrics[registration], metrics["gt"]
     print(f"{fault}: OMQ {got['omq']:.3f} (ground-truth poses {ceiling['omq']:.3f}), ATE {got['ate_rmse_m']:.4f} m, "
           f"registration failures {got['registration_failures']}, jumps {got['registration_jumps']}")
     assert got["registration_failures"] >= failures
@@ -49,11 +50,13 @@ def test_registration_fault_is_caught_and_the_map_stays_usable(tmp_path, fault, 
     assert got["omq"] >= 0.8 * ceiling["omq"]
 
 
-def test_a_90_degree_jump_without_odometry_loses_tracking_but_never_corrupts_the_map(tmp_path):
+@pytest.mark.parametrize("registration", ["fgr_icp", "online"])
+def test_a_90_degree_jump_without_odometry_loses_tracking_but_never_corrupts_the_map(tmp_path, registration):
     """No odometry: after the jump nothing overlaps the local map, so every later step fails; those frames'
     constant-velocity guesses are not fused, and the map equals the ground-truth-pose map of the frames before."""
     jump = ["detector=oracle", "max_frames=14", "fault.jump_at=4", "fault.jump_deg=90"]
-    lost = semmap_run(["registration=fgr_icp", "registration.prior=constant_velocity", *jump], tmp_path / "lost")
+    lost = semmap_run([f"registration={registration}", "registration.prior=constant_velocity", *jump],
+                      tmp_path / "lost")
     before = semmap_run(["registration=gt", "detector=oracle", "max_frames=4"], tmp_path / "before")
     assert lost.returncode == 0 and before.returncode == 0, lost.stderr + before.stderr
     got = json.loads((tmp_path / "lost" / "metrics.json").read_text())

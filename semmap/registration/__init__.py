@@ -19,6 +19,8 @@ Variants (``registration.method``):
 ``icp``            point-to-plane (or coloured) ICP against the local map from the motion prior
 ``rgbd_odometry``  Open3D's RGB-D odometry between consecutive frames from the motion prior
 ``multiway``       ``icp`` odometry, then a pose graph with loop closures between keyframes, optimised globally
+``online``         the default: VGICP tracking (small_gicp) against a persistent Gaussian voxel model, fused with
+                   the odometry, and a keyframe pose graph whose loops are verified and optimised as frames arrive
 ``replay``         the poses of a TUM trajectory file (another run's estimate), matched by timestamp
 """
 

@@ -19,9 +19,56 @@ FIXED_CAMERA_TO_WORLD = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [
                                   [0.0, 0.0, 0.0, 1.0]])
 
 #: The variants that estimate poses from the frames (or take the frames' own ground truth or odometry).
-ESTIMATORS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway")
+ESTIMATORS = ("gt", "dead_reckoning", "fgr_seed", "fgr", "fgr_icp", "icp", "rgbd_odometry", "multiway", "online")
 #: Every ``registration.method``: the estimators and ``replay`` (poses from a trajectory file).
 METHODS = (*ESTIMATORS, "replay")
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """``registration=online``'s own fields (the clouds, the guard and the prior are ``RegistrationConfig``'s)."""
+
+    #: Leaf sizes of the persistent voxel models, coarse to fine, in voxel sizes (``registration.voxel_size``).
+    #: Tracking registers against each in turn: the coarse model pulls in priors that are many centimetres off
+    #: (no odometry, sparse keyframes), the fine one is precise.
+    model_leaves: list[float] = field(default_factory=lambda: [1.5])
+    #: A voxel that no insertion has touched in this many trusted frames leaves the models (the age bound).
+    model_horizon: int = 100
+    #: Neighbours for each point's covariance.
+    neighbours: int = 10
+    #: GICP iterations per model.
+    iterations: int = 20
+    #: A new keyframe once the camera has moved this far (metres, degrees) from the last keyframe.
+    keyframe_m: float = 0.3
+    keyframe_deg: float = 15.0
+    #: Loop-closure candidates: keyframes at least this many frames older whose estimated camera centres are
+    #: within ``loop_radius_m``, at most ``loop_candidates`` of them (the nearest) per new keyframe.
+    loop_min_gap: int = 30
+    loop_radius_m: float = 1.0
+    loop_candidates: int = 3
+    #: A loop candidate's GICP result becomes an edge only with at least this fitness (and the guard's RMSE).
+    loop_min_fitness: float = 0.8
+    #: A loop edge may correct the estimated relative pose by at most this much (metres, degrees).
+    loop_max_correction_m: float = 0.1
+    loop_max_correction_deg: float = 10.0
+    #: A loop that corrects more than this (metres, degrees) has the graph optimised and the models rebuilt at
+    #: once; smaller corrections are optimised in ``finish()``.
+    loop_optimise_m: float = 0.03
+    loop_optimise_deg: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.model_leaves or any(leaf <= 0 for leaf in self.model_leaves):
+            raise ValueError(f"registration.online.model_leaves must be positive voxel sizes, got {self.model_leaves!r}")
+        for name, low in (("model_horizon", 1), ("neighbours", 3), ("iterations", 1), ("loop_min_gap", 1),
+                          ("loop_candidates", 0)):
+            if getattr(self, name) < low:
+                raise ValueError(f"registration.online.{name} must be >= {low}, got {getattr(self, name)!r}")
+        for name in ("keyframe_m", "keyframe_deg", "loop_radius_m", "loop_max_correction_m", "loop_max_correction_deg"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"registration.online.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("loop_optimise_m", "loop_optimise_deg"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"registration.online.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -134,6 +181,8 @@ class RegistrationConfig:
     #: ``trajectory_est.txt``; each frame takes the pose whose timestamp is within ``replay_max_dt_s`` of its own.
     trajectory: str = ""
     replay_max_dt_s: float = 0.005
+    #: ``online``'s own settings.
+    online: OnlineConfig = field(default_factory=OnlineConfig)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -318,7 +367,11 @@ class Registrar:
     @property
     def untrusted(self) -> int:
         """Steps left with a guessed pose (registration failed, no odometry): not fused into the map."""
-        return sum(not r.trusted for r in self.reports)
+        return sum(not fit for fit in self.fit_to_fuse())
+
+    def fit_to_fuse(self) -> list[bool]:
+        """Per frame, whether its final pose may be fused: the step's ``trusted`` (a guess is not)."""
+        return [r.trusted for r in self.reports]
 
     # -- for subclasses -------------------------------------------------------------------------------------
 
@@ -382,10 +435,11 @@ class Registrar:
 
 def make_registrar(config: RegistrationConfig) -> Registrar:
     """The registrar for ``config.method``."""
-    from semmap.registration import multiway, variants
+    from semmap.registration import multiway, online, variants
 
     classes = {"gt": variants.GroundTruth, "dead_reckoning": variants.DeadReckoning,
                "fgr_seed": variants.FgrSeed, "fgr": variants.Fgr, "fgr_icp": variants.FgrIcp,
                "icp": variants.Icp, "rgbd_odometry": variants.RgbdOdometry, "multiway": multiway.Multiway,
+               "online": online.Online,
                "replay": variants.Replay}
     return classes[config.method](config)

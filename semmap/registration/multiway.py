@@ -42,6 +42,10 @@ class Multiway(Icp):
         self._odometry.append(frame.pose_odom)
         super()._accepted(frame, pose, trusted)
 
+    def fit_to_fuse(self) -> list[bool]:
+        """Every frame: each is a node of the optimised graph, joined to its neighbours by ICP or odometry edges."""
+        return [True] * len(self.reports)
+
     def _odometry_edges(self) -> list[reg.PoseGraphEdge]:
         """Edges of the wheel odometry's motion between consecutive frames (none without odometry for all)."""
         cfg = self.config

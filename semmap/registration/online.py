@@ -1,0 +1,317 @@
+"""Online registration: tracking against a persistent Gaussian voxel model, a keyframe pose graph, loop closure.
+
+The tracker (small_gicp's VGICP, PyPI ``small_gicp``) registers each frame against a local model that is
+updated incrementally: the trusted frames' points are inserted into a voxel hash that keeps per-voxel Gaussian
+statistics (mean and covariance), and voxels no frame has touched for ``model_horizon`` insertions are dropped,
+so the model is bounded by age and never rebuilt. Each step is guarded and fused with the odometry as in the
+other incremental variants. Each frame is preprocessed once (down-sampled, normals and covariances, k-d tree),
+and that serves its tracking, the guard, its keyframe and its loop closures.
+
+While the frames arrive, keyframes (every ``keyframe_m`` / ``keyframe_deg`` of motion) form a pose graph, each
+joined to the previous one by the tracked motion. A new keyframe whose world position lies within
+``loop_radius_m`` of a keyframe at least ``loop_min_gap`` frames older is registered onto it by VGICP from their
+relative pose; a fit that passes
+``loop_min_fitness``, the guard's RMSE and the correction bounds becomes an uncertain loop edge. A loop that
+corrects more than ``loop_optimise_m`` / ``loop_optimise_deg`` has the graph (Open3D's pose graph,
+Levenberg-Marquardt with a line process) optimised at once; the rest wait for ``finish()``.
+
+The tracker keeps its own frame: a correction moves the keyframes' world poses, not the model, so nothing is
+re-inserted. A frame's world pose is its keyframe's optimised pose composed with the frame's tracked offset from
+it. The wheel odometry is not a graph edge: it is already fused into every tracked step, and adding it again
+counts it twice and bends the graph along its systematic drift.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+import small_gicp
+
+from semmap.geometry import back_project
+from semmap.registration.base import Registrar, RegistrationConfig, pose_difference
+from semmap.registration.variants import MIN_PLANE_SIGMA_M, MIN_POINTS, without_degenerate
+from semmap.types import Frame
+
+log = logging.getLogger(__name__)
+reg = o3d.pipelines.registration
+#: The models drop the voxels past their age bound every this many insertions.
+LRU_CLEAR_CYCLE = 10
+#: The guard's RMSE is measured on every this-many-th point of a frame.
+RMSE_STRIDE = 2
+#: Loop verification: VGICP's iterations, and how many keyframes' voxel maps are kept for it.
+LOOP_ITERATIONS = 30
+LOOP_MAPS = 64
+
+
+@dataclass(eq=False)
+class _Observation:
+    """One frame's cloud, preprocessed once: camera-frame points with normals, covariances and their k-d tree."""
+
+    cloud: small_gicp.PointCloud
+    tree: small_gicp.KdTree
+    #: Its Gaussian voxel map, built the first time a loop is verified against it (``Online._voxel_map``).
+    voxel_map: small_gicp.GaussianVoxelMap | None = None
+    @property
+    def size(self) -> int:
+        return self.cloud.size()
+
+    def pcd(self) -> o3d.geometry.PointCloud:
+        return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.cloud.points()[:, :3]))
+
+
+@dataclass
+class _Keyframe:
+    frame: int
+    #: Where tracking put it (the tracker's own frame, never changed) and where the pose graph puts it (world).
+    tracked: np.ndarray
+    pose: np.ndarray
+    observation: _Observation
+
+
+def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
+    """The 6x6 point-to-plane information (rotation, then translation; the cloud's frame) of a registered cloud.
+
+    Each point constrains only the motion along its normal, with residuals of standard deviation ``sigma``.
+    GICP's own Hessian is not used: small_gicp regularises every covariance to a plane 1 m wide, which gives
+    the slide along a lone wall information it does not have, so the odometry fusion could not take it over.
+    """
+    points, normals = cloud.points()[:, :3], cloud.normals()[:, :3]
+    jacobian = np.hstack([np.cross(points, normals), normals])
+    return jacobian.T @ jacobian / sigma ** 2
+
+
+def adjoint(pose: np.ndarray) -> np.ndarray:
+    """The 6x6 adjoint of a rigid motion for twists ordered rotation, then translation."""
+    rotation, t = pose[:3, :3], pose[:3, 3]
+    hat = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    out = np.zeros((6, 6))
+    out[:3, :3] = rotation
+    out[3:, 3:] = rotation
+    out[3:, :3] = hat @ rotation
+    return out
+
+
+def left_information(transformation: np.ndarray, information: np.ndarray) -> np.ndarray:
+    """An information for a perturbation on the right (``T exp(d)``) as Open3D's pose graph takes it (on the left).
+
+    The registration's information is for ``T_target_source exp(d)``, in the source's frame; Open3D's edge
+    information is for ``exp(d) T_target_source`` (as its ``get_information_matrix_from_point_clouds``
+    computes it). The two perturbations are related by the adjoint of ``T_target_source``.
+    """
+    inverse = np.linalg.inv(adjoint(transformation))
+    return inverse.T @ information @ inverse
+
+
+class Online(Registrar):
+    """VGICP tracking against a persistent voxel model, with a keyframe pose graph closed online."""
+
+    #: The poses of earlier frames move when a loop closes: the map is fused from ``finish()``'s poses.
+    batch = True
+
+    def __init__(self, config: RegistrationConfig):
+        super().__init__(config)
+        self.online = config.online
+        self._models = self._new_models()
+        self._current: _Observation | None = None
+        self._last: _Observation | None = None   # the last trusted frame, for the guard's RMSE
+        self._last_pose = np.eye(4)
+        self._last_information: np.ndarray | None = None
+        self._keyframes: list[_Keyframe] = []
+        #: Per frame: its keyframe's index and its pose relative to that keyframe when it was tracked.
+        self._anchor: list[tuple[int, np.ndarray]] = []
+        self._graph = reg.PoseGraph()
+        self._pending = False   # loop edges added since the graph was last optimised
+        self._mapped: list[_Observation] = []   # the observations whose voxel maps are kept, oldest first
+        self.loop_closures = 0
+        self.corrections = 0
+
+    # -- tracking -------------------------------------------------------------------------------------------
+
+    def _new_models(self) -> list[small_gicp.GaussianVoxelMap]:
+        models = []
+        for leaf in self.online.model_leaves:
+            model = small_gicp.GaussianVoxelMap(leaf * self.config.voxel_size)
+            model.set_lru(horizon=self.online.model_horizon, clear_cycle=LRU_CLEAR_CYCLE)
+            models.append(model)
+        return models
+
+    def _observe(self, frame: Frame) -> _Observation:
+        points, _ = back_project(frame, np.eye(4), self.config.max_depth, self.config.stride)
+        cloud = small_gicp.voxelgrid_sampling(points, self.config.voxel_size)
+        tree = small_gicp.KdTree(cloud)
+        small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours)
+        return _Observation(cloud, tree)
+
+    def _register(self, frame, prior):
+        self._current = self._observe(frame)
+        if self._current.size < MIN_POINTS or self._last is None or not len(self._models[-1]):
+            return None
+        pose = np.asarray(prior, float)
+        result = None
+        for model, leaf in zip(self._models, self.online.model_leaves):
+            result = small_gicp.align(model, self._current.cloud, pose,
+                                      max_correspondence_distance=self.config.icp_distance_voxels * leaf
+                                      * self.config.voxel_size, max_iterations=self.online.iterations)
+            pose = np.asarray(result.T_target_source)
+        fitness = result.num_inliers / self._current.size
+        rmse = self._rmse(self._current, pose)
+        self._last_information = plane_information(self._current.cloud, max(rmse, MIN_PLANE_SIGMA_M))
+        return pose, fitness, rmse
+
+    def _rmse(self, observation: _Observation, pose: np.ndarray) -> float:
+        """Inlier RMSE (metres) of ``observation`` at ``pose`` against the last trusted frame's points."""
+        relative = np.linalg.inv(self._last_pose) @ pose
+        points = observation.cloud.points()[::RMSE_STRIDE, :3] @ relative[:3, :3].T + relative[:3, 3]
+        _, sq = self._last.tree.batch_nearest_neighbor_search(points)
+        sq = np.asarray(sq)
+        inliers = sq[sq <= (self.config.icp_distance_voxels * self.config.voxel_size) ** 2]
+        return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+
+    @property
+    def fuses_odometry(self) -> bool:
+        """Tracking is incremental: each accepted step is fused with the odometry, as in the guarded variants."""
+        return self.config.odometry_sigma_m > 0
+
+    def _information(self, pose):
+        if self._last_information is None:
+            return None
+        return without_degenerate(self._last_information, self.config.degeneracy_ratio)
+
+    def _accepted(self, frame, pose, trusted):
+        observation = self._current if self._current is not None else self._observe(frame)
+        self._current = None
+        self._last_information = None
+        index = len(self.poses) - 1
+        usable = trusted and observation.size >= MIN_POINTS
+        if usable:
+            for model in self._models:
+                model.insert(observation.cloud, pose)
+            self._last, self._last_pose = observation, pose
+        keyframe = not self._keyframes or (usable and self._far_from_keyframe(pose))
+        if keyframe:
+            self._add_keyframe(index, pose, observation)
+        key = len(self._keyframes) - 1
+        self._anchor.append((key, np.linalg.inv(self._keyframes[key].tracked) @ pose))
+        if keyframe and key > 0 and self._close_loops(key):
+            self._optimise()
+
+    # -- the pose graph -------------------------------------------------------------------------------------
+
+    def _far_from_keyframe(self, pose: np.ndarray) -> bool:
+        moved_m, moved_deg = pose_difference(self._keyframes[-1].pose, pose)
+        return moved_m >= self.online.keyframe_m or moved_deg >= self.online.keyframe_deg
+
+    def _add_keyframe(self, index: int, pose: np.ndarray, observation: _Observation) -> None:
+        world = pose.copy() if not self._keyframes else self._to_world(len(self._keyframes) - 1, pose)
+        keyframe = _Keyframe(index, pose.copy(), world, observation)
+        self._graph.nodes.append(reg.PoseGraphNode(world))
+        self._keyframes.append(keyframe)
+        k = len(self._keyframes) - 1
+        if k == 0:
+            return
+        previous = self._keyframes[k - 1]
+        delta = np.linalg.inv(pose) @ previous.tracked   # the previous keyframe's points into this one's frame
+        information = self._edge_information(previous.observation, keyframe.observation, delta)
+        self._graph.edges.append(reg.PoseGraphEdge(k - 1, k, delta, information, uncertain=False))
+
+    def _close_loops(self, k: int) -> bool:
+        """Register keyframe ``k`` onto older keyframes near it; whether a correction worth optimising was found.
+
+        Every verified loop becomes an edge; the graph is optimised at once only when one corrects the estimate
+        by more than ``loop_optimise_m`` / ``loop_optimise_deg`` (smaller ones wait for ``finish()``).
+        """
+        online = self.online
+        new = self._keyframes[k]
+        candidates = []
+        for j, old in enumerate(self._keyframes[:k]):
+            distance = float(np.linalg.norm(new.pose[:3, 3] - old.pose[:3, 3]))
+            if new.frame - old.frame >= online.loop_min_gap and distance <= online.loop_radius_m:
+                candidates.append((distance, j))
+        optimise = False
+        for _, j in sorted(candidates)[:online.loop_candidates]:
+            old = self._keyframes[j]
+            estimate = np.linalg.inv(old.pose) @ new.pose
+            verified = self._verify_loop(old.observation, new.observation, estimate)
+            if verified is None:
+                continue
+            transformation, fitness, rmse = verified
+            moved_m, moved_deg = pose_difference(estimate, transformation)
+            information = self._edge_information(new.observation, old.observation, transformation)
+            self._graph.edges.append(reg.PoseGraphEdge(k, j, transformation, information, uncertain=True))
+            self.loop_closures += 1
+            self._pending = True
+            optimise |= moved_m > online.loop_optimise_m or moved_deg > online.loop_optimise_deg
+            log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), fitness %.2f, correction %.3f m "
+                      "%.2f deg", k, new.frame, j, old.frame, fitness, moved_m, moved_deg)
+        return optimise
+
+    def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
+        """The edge's information as Open3D's multiway registration computes it, from the two clouds."""
+        distance = self.config.icp_distance_voxels * self.config.voxel_size
+        return reg.get_information_matrix_from_point_clouds(source.pcd(), target.pcd(), distance, transformation)
+
+    def _verify_loop(self, target: _Observation, source: _Observation,
+                     estimate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+        """GICP of ``source`` onto ``target`` from their estimated relative pose; the fit, its fitness and inlier
+        RMSE if it passes ``loop_min_fitness``, the guard's ``max_rmse`` and the correction bounds, else None."""
+        online, voxel = self.online, self.config.voxel_size
+        leaf = self.online.model_leaves[-1] * voxel
+        result = small_gicp.align(self._voxel_map(target), source.cloud, estimate,
+                                  max_correspondence_distance=self.config.icp_distance_voxels * leaf,
+                                  max_iterations=LOOP_ITERATIONS)
+        transformation = np.asarray(result.T_target_source)
+        fitness = result.num_inliers / max(source.size, 1)
+        moved_m, moved_deg = pose_difference(estimate, transformation)
+        if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m
+                or moved_deg > online.loop_max_correction_deg):
+            return None
+        points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
+        _, sq = target.tree.batch_nearest_neighbor_search(points)
+        sq = np.asarray(sq)
+        inliers = sq[sq <= (self.config.icp_distance_voxels * voxel) ** 2]
+        rmse = float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+        return None if rmse > self.config.max_rmse else (transformation, fitness, rmse)
+
+    def _voxel_map(self, observation: _Observation) -> small_gicp.GaussianVoxelMap:
+        """The observation's own Gaussian voxel map at the tracking model's finest leaf, built once; the maps of at
+        most ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
+        if observation.voxel_map is None:
+            observation.voxel_map = small_gicp.GaussianVoxelMap(self.online.model_leaves[-1] * self.config.voxel_size)
+            observation.voxel_map.insert(observation.cloud)
+        if observation in self._mapped:
+            self._mapped.remove(observation)
+        self._mapped.append(observation)
+        while len(self._mapped) > LOOP_MAPS:
+            self._mapped.pop(0).voxel_map = None
+        return observation.voxel_map
+
+    def _optimise(self) -> None:
+        """Optimise the keyframe graph: every keyframe's world pose moves, the tracker's frame does not."""
+        distance = self.config.icp_distance_voxels * self.config.voxel_size
+        option = reg.GlobalOptimizationOption(max_correspondence_distance=distance, edge_prune_threshold=0.25,
+                                              preference_loop_closure=1.0, reference_node=0)
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            reg.global_optimization(self._graph, reg.GlobalOptimizationLevenbergMarquardt(),
+                                    reg.GlobalOptimizationConvergenceCriteria(), option)
+        for keyframe, node in zip(self._keyframes, self._graph.nodes):
+            keyframe.pose = np.asarray(node.pose).copy()
+        self._pending = False
+        self.corrections += 1
+
+    def _to_world(self, k: int, tracked: np.ndarray) -> np.ndarray:
+        """A pose in the tracker's frame carried into the world by keyframe ``k``'s correction."""
+        keyframe = self._keyframes[k]
+        return keyframe.pose @ np.linalg.inv(keyframe.tracked) @ tracked
+
+    def _final_poses(self) -> np.ndarray:
+        return np.array([self._keyframes[k].pose @ offset for k, offset in self._anchor]).reshape(-1, 4, 4)
+
+    def finish(self) -> np.ndarray:
+        if self._pending:
+            self._optimise()
+        log.info("online: %d keyframes, %d loop closures, %d corrections", len(self._keyframes), self.loop_closures,
+                 self.corrections)
+        return self._final_poses()

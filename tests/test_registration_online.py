@@ -1,0 +1,107 @@
+"""The online registration: a persistent voxel model tracked by VGICP, a keyframe pose graph closed online."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from semmap.registration import RegistrationConfig, make_registrar
+from semmap.registration.base import OnlineConfig, se3_exp
+from semmap.registration.online import adjoint, left_information
+from semmap.sources import open_source
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.paths import PathConfig
+from semmap.sources.synthetic.render import SensorConfig
+from semmap.types import Frame
+
+HALF = dict(width=320, height=240, fx=262.5, fy=262.5, cx=159.5, cy=119.5)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """The first 45 frames of the twin miniroom:1's active path (the 360 degree spin and a few moves), noisy."""
+    source = open_source(SceneSpec(), PathConfig(max_frames=45), SensorConfig(**HALF), seed=0)
+    return [source.frame(i) for i in range(source.n_frames)]
+
+
+def run(frames, **online):
+    registrar = make_registrar(RegistrationConfig(method="online", online=OnlineConfig(**online)))
+    for f in frames:
+        registrar.step(f)
+    return registrar, registrar.finish()
+
+
+def ate(poses, frames):
+    return float(np.sqrt(np.mean(np.sum((poses[:, :3, 3] - np.array([f.pose_gt[:3, 3] for f in frames])) ** 2, 1))))
+
+
+def test_online_tracks_the_noisy_twin_to_centimetres(frames):
+    registrar, poses = run(frames)
+    assert ate(poses, frames) < 0.02
+    assert registrar.failures <= 3
+
+
+def test_the_model_is_updated_in_place_and_bounded_by_age(frames):
+    registrar = make_registrar(RegistrationConfig(method="online", online=OnlineConfig(model_horizon=3,
+                                                                                       loop_candidates=0)))
+    models = None
+    sizes = []
+    for f in frames[:30]:
+        registrar.step(f)
+        if models is None:
+            models = registrar._models
+        assert registrar._models is models   # never rebuilt
+        sizes.append(len(models[-1]))
+    unbounded = make_registrar(RegistrationConfig(method="online", online=OnlineConfig(model_horizon=1000,
+                                                                                       loop_candidates=0)))
+    for f in frames[:30]:
+        unbounded.step(f)
+    assert max(sizes) < len(unbounded._models[-1])
+
+
+def test_the_spin_closes_loops_and_every_frame_moves_with_its_keyframe(frames):
+    registrar, poses = run(frames, loop_min_gap=20)
+    assert registrar.loop_closures > 0 and registrar.corrections > 0
+    for (key, offset), pose in zip(registrar._anchor, poses):
+        np.testing.assert_allclose(pose, registrar._keyframes[key].pose @ offset, atol=1e-12)
+    # the tracker's own frame is never moved: its poses are what tracking decided
+    np.testing.assert_allclose(np.array(registrar.poses), np.array([r.pose for r in registrar.reports]), atol=0)
+    assert ate(poses, frames) < 0.02
+
+
+def test_without_loop_candidates_no_loop_is_closed(frames):
+    registrar, _ = run(frames[:20], loop_candidates=0, loop_min_gap=5)
+    assert registrar.loop_closures == 0
+
+
+def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
+    blind = list(frames[:8])
+    f = blind[4]
+    blind[4] = Frame(f.index, f.timestamp, f.rgb, np.zeros_like(f.depth), f.intrinsics, f.pose_gt, f.pose_odom)
+    registrar, poses = run(blind)
+    report = registrar.reports[4]
+    assert not report.accepted and report.fallback == "odometry"
+    assert ate(poses, blind) < 0.03
+
+
+def test_left_information_gives_the_same_quadratic_form_for_the_same_motion():
+    rng = np.random.default_rng(0)
+    transformation = se3_exp(np.r_[Rotation.random(random_state=1).as_rotvec() * 0.3, rng.normal(size=3)])
+    root = rng.normal(size=(6, 6))
+    right = root @ root.T
+    left = left_information(transformation, right)
+    d_right = rng.normal(size=6) * 1e-4
+    # exp(d_left) T = T exp(d_right) with d_left = Ad_T d_right
+    d_left = adjoint(transformation) @ d_right
+    np.testing.assert_allclose(se3_exp(d_left) @ transformation, transformation @ se3_exp(d_right), atol=1e-9)
+    assert d_left @ left @ d_left == pytest.approx(d_right @ right @ d_right, rel=1e-9)
+
+
+@pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
+                                          ("loop_optimise_m", -1.0)])
+def test_bad_online_settings_are_rejected_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"registration.online.{field}"):
+        dataclasses.replace(OnlineConfig(), **{field: value})
