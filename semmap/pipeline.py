@@ -40,6 +40,7 @@ from semmap.registration import RegistrationConfig, make_registrar
 from semmap.registration.base import pose_difference
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.cache import FrameCacheConfig
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import SensorConfig
 from semmap.types import Environment, GroundTruthMap, ObjectMap, Scores, Trajectory
@@ -75,6 +76,8 @@ class PipelineConfig:
     mapping: MappingConfig = field(default_factory=MappingConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    #: Rendered frames kept on disk (synthetic scenes), keyed by scene, path, sensor, seed and renderer code.
+    frame_cache: FrameCacheConfig = field(default_factory=FrameCacheConfig)
     #: Faults injected on purpose (reliability studies); all off by default.
     fault: FaultConfig = field(default_factory=FaultConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
@@ -123,7 +126,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):
-        source = inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None), cfg.fault)
+        source = inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None, cfg.frame_cache), cfg.fault)
     registrar = make_registrar(cfg.registration)
     world = WorldMap(cfg.mapping)
     detector = make_detector(detector_config_for(cfg.detector, source.ground_truth))
@@ -171,8 +174,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         metrics.update(trajectory_errors(estimated, truth).as_dict())
     atomic_write_text(out / cfg.output.registration_log,
                       registration_log(registrar.reports, poses, truth).to_csv(index=False))
-    for frame, pose in zip(kept, poses if registrar.batch else []):
-        fuse(frame, pose)
+    for frame, pose, fit in zip(kept, poses if registrar.batch else [], registrar.fit_to_fuse()):
+        fuse(frame, pose, fit)
     kept.clear()
     elapsed = time.perf_counter() - start
     with clock("save"):   # the map before detection, for the same reason
@@ -199,7 +202,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         "frames_per_s": source.n_frames / elapsed if elapsed > 0 else 0.0,
         "registration_failures": registrar.failures,
         "registration_jumps": registrar.jumps,
-        "frames_not_fused": 0 if registrar.batch else registrar.untrusted,
+        "frames_not_fused": registrar.untrusted,
         "loop_closures": getattr(registrar, "loop_closures", 0),
         "map_voxels": world.n_voxels,
         "map_mb": world.nbytes / 2**20,

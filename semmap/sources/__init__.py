@@ -27,14 +27,21 @@ class FrameSource:
         return (self.frame(i) for i in range(self.n_frames))
 
 
-def open_source(spec: SceneSpec, path=None, sensor=None, seed: int = 0, max_frames: int | None = None) -> FrameSource:
-    """The frames of ``spec``; ``path``, ``sensor`` and ``seed`` drive the synthetic kinds."""
+def open_source(spec: SceneSpec, path=None, sensor=None, seed: int = 0, max_frames: int | None = None,
+                cache=None) -> FrameSource:
+    """The frames of ``spec``; ``path``, ``sensor`` and ``seed`` drive the synthetic kinds.
+
+    ``cache`` (a ``FrameCacheConfig``) keeps the synthetic kinds' rendered frames on disk; None renders them all.
+    """
     if spec.kind in ("twin", "random"):
+        from semmap.sources.synthetic.cache import FrameCache, cached, job_key
         from semmap.sources.synthetic.generate import RenderJob, job_frames
 
         job = RenderJob(scene=spec, seed=seed, **({"path": path} if path is not None else {}),
                         **({"sensor": sensor} if sensor is not None else {}))
         scene, robot_path, render = job_frames(job)
+        if cache is not None and cache.enabled:
+            render = cached(render, FrameCache(cache, job_key(job)))
         n = len(robot_path.camera_poses)
         return FrameSource(spec.name, min(n, max_frames or n), render, scene.ground_truth)
     if spec.kind == "tum":

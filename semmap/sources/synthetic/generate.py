@@ -82,11 +82,13 @@ def instance_table(scene: Scene) -> list[dict]:
 def job_frames(job: RenderJob) -> tuple[Scene, RobotPath, Callable[[int], Frame]]:
     """The job's scene, its path, and a function rendering frame ``i`` of it (with odometry and masks)."""
     scene, path = build_job_scene(job)
-    renderer = Renderer(scene)
+    renderers: list[Renderer] = []   # built on the first frame rendered: cached frames need none
     seed = job.seed + 7919 * job.scene.layout_seed
 
     def render(i: int) -> Frame:
-        return renderer.frame(i, path.camera_poses[i], job.sensor, seed, pose_odom=path.odometry_poses[i])
+        if not renderers:
+            renderers.append(Renderer(scene))
+        return renderers[0].frame(i, path.camera_poses[i], job.sensor, seed, pose_odom=path.odometry_poses[i])
 
     return scene, path, render
 

@@ -1,0 +1,146 @@
+"""A disk cache of rendered frames, so that a sweep's jobs and a second run of a scene render nothing.
+
+Frames are keyed by everything that decides their pixels: the render job (scene, path, sensor, seed) and the
+source code of the synthetic package itself (a digest of its files), so a changed renderer, layout or path
+planner never reads frames rendered by the old one. Each frame is one compressed ``.npz`` written under a
+temporary name and renamed into place, so two jobs filling the same entry at once, or a job killed mid-write,
+leave whole frames or none. A frame that cannot be read is rendered again. The cache is bounded: when a job
+opens its entry, the least recently used entries of other jobs are deleted until the cache is under
+``max_gb``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import tempfile
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from semmap.types import Frame, Intrinsics
+
+log = logging.getLogger(__name__)
+#: The files whose code decides a rendered frame: every module of this package.
+_PACKAGE = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class FrameCacheConfig:
+    """Where rendered frames are kept (``frame_cache.*``); ``enabled=false`` renders every frame."""
+
+    enabled: bool = True
+    dir: str = "outputs/cache/frames"
+    #: The cache's bound, GB: older entries (one per render job) are deleted past it.
+    max_gb: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.max_gb <= 0:
+            raise ValueError(f"frame_cache.max_gb must be > 0, got {self.max_gb!r}")
+
+
+def code_digest() -> str:
+    """A digest of the synthetic package's source files (the renderer's version, as the code is)."""
+    digest = hashlib.sha256()
+    for path in sorted(_PACKAGE.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def job_key(job) -> str:
+    """The cache key of a render job (``generate.RenderJob``): its scene, path, sensor and seed, and the code."""
+    fields = asdict(job)
+    fields.pop("out", None)
+    text = json.dumps(fields, sort_keys=True, default=repr) + code_digest()
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+class FrameCache:
+    """One render job's entry: ``get(i)`` a cached frame or None, ``put(frame)`` stores one."""
+
+    def __init__(self, config: FrameCacheConfig, key: str):
+        self.root = Path(config.dir)
+        self.folder = self.root / key
+        self.folder.mkdir(parents=True, exist_ok=True)
+        os.utime(self.folder)   # most recently used
+        prune(self.root, int(config.max_gb * 2**30), keep=self.folder)
+
+    def _path(self, index: int) -> Path:
+        return self.folder / f"{index:06d}.npz"
+
+    def get(self, index: int) -> Frame | None:
+        path = self._path(index)
+        if not path.exists():
+            return None
+        try:
+            with np.load(path) as data:
+                k = data["intrinsics"]
+                return Frame(index=int(data["index"]), timestamp=float(data["timestamp"]), rgb=data["rgb"],
+                             depth=data["depth"], intrinsics=Intrinsics(*map(float, k[:4]), int(k[4]), int(k[5])),
+                             pose_gt=_optional(data, "pose_gt"), pose_odom=_optional(data, "pose_odom"),
+                             instance_ids=_optional(data, "instance_ids"), class_ids=_optional(data, "class_ids"))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+            log.warning("cached frame %s cannot be read (%s); rendering it again", path, err)
+            return None
+
+    def put(self, frame: Frame) -> None:
+        k = frame.intrinsics
+        arrays = {"index": frame.index, "timestamp": frame.timestamp, "rgb": frame.rgb, "depth": frame.depth,
+                  "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
+        for name in ("pose_gt", "pose_odom", "instance_ids", "class_ids"):
+            if getattr(frame, name) is not None:
+                arrays[name] = getattr(frame, name)
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{frame.index:06d}.", suffix=".tmp.npz")
+            with os.fdopen(fd, "wb") as out:
+                np.savez_compressed(out, **arrays)
+            os.replace(tmp, self._path(frame.index))
+        except OSError as err:   # a full disk, or the entry pruned by another job: the run goes on uncached
+            log.warning("frame %d not cached in %s: %s", frame.index, self.folder, err)
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
+
+
+def _optional(data, name: str) -> np.ndarray | None:
+    return data[name] if name in data.files else None
+
+
+def _size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.iterdir() if p.is_file())
+
+
+def prune(root: Path, max_bytes: int, keep: Path) -> list[Path]:
+    """Delete the least recently used entries under ``root`` (never ``keep``) until it holds at most ``max_bytes``."""
+    entries = sorted((p for p in root.iterdir() if p.is_dir() and p != keep), key=lambda p: p.stat().st_mtime)
+    total = sum(_size(p) for p in entries) + _size(keep)
+    removed = []
+    for entry in entries:
+        if total <= max_bytes:
+            break
+        total -= _size(entry)
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    if removed:
+        log.info("frame cache over %.1f GB: removed %d older entries", max_bytes / 2**30, len(removed))
+    return removed
+
+
+def cached(render, cache: FrameCache):
+    """``render`` (frame index -> Frame) through ``cache``: a cached frame is read, a missing one rendered and stored."""
+
+    def frame(index: int) -> Frame:
+        hit = cache.get(index)
+        if hit is not None:
+            return hit
+        out = render(index)
+        cache.put(out)
+        return out
+
+    return frame

@@ -1,0 +1,79 @@
+"""The rendered-frame cache: a second open renders nothing, a changed key reads nothing stale, and it is bounded."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from semmap.sources import open_source
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic import cache as frame_cache
+from semmap.sources.synthetic.cache import FrameCacheConfig, prune
+from semmap.sources.synthetic.paths import PathConfig
+from semmap.sources.synthetic.render import Renderer, SensorConfig
+
+SMALL = SensorConfig(width=80, height=60, fx=65.6, fy=65.6, cx=39.5, cy=29.5)
+
+
+def frames(config, seed=0, n=3):
+    source = open_source(SceneSpec(), PathConfig(max_frames=n), SMALL, seed=seed, cache=config)
+    return [source.frame(i) for i in range(source.n_frames)]
+
+
+def assert_same(a, b):
+    for x, y in zip(a, b):
+        assert x.index == y.index and x.timestamp == y.timestamp and x.intrinsics == y.intrinsics
+        for name in ("rgb", "depth", "pose_gt", "pose_odom", "instance_ids", "class_ids"):
+            np.testing.assert_array_equal(getattr(x, name), getattr(y, name))
+            assert getattr(x, name).dtype == getattr(y, name).dtype
+
+
+def test_a_second_open_reads_every_frame_from_the_cache_and_renders_none(tmp_path, monkeypatch):
+    config = FrameCacheConfig(dir=str(tmp_path))
+    first = frames(config)
+    assert_same(first, frames(None))   # cached frames are the frames
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered a cached frame")
+
+    monkeypatch.setattr(Renderer, "frame", no_render)
+    monkeypatch.setattr(Renderer, "__init__", no_render)
+    assert_same(first, frames(config))
+
+
+def test_a_changed_seed_or_renderer_code_reads_no_stale_frames(tmp_path, monkeypatch):
+    config = FrameCacheConfig(dir=str(tmp_path))
+    frames(config, seed=0)
+    other = frames(config, seed=1)
+    assert not np.array_equal(other[0].depth, frames(None, seed=0)[0].depth)
+    assert len(list(tmp_path.iterdir())) == 2
+    monkeypatch.setattr(frame_cache, "code_digest", lambda: "another renderer")
+    frames(config, seed=0)
+    assert len(list(tmp_path.iterdir())) == 3
+
+
+def test_a_corrupt_cached_frame_is_rendered_again(tmp_path):
+    config = FrameCacheConfig(dir=str(tmp_path))
+    first = frames(config)
+    (entry,) = tmp_path.iterdir()
+    (entry / "000001.npz").write_bytes(b"not a frame")
+    assert_same(first, frames(config))
+    assert not list(entry.glob(".*.tmp*"))   # no temporary file is left behind
+
+
+def test_the_cache_drops_its_least_recently_used_entries_past_its_bound(tmp_path):
+    for i, name in enumerate(("old", "newer", "current")):
+        entry = tmp_path / name
+        entry.mkdir()
+        (entry / "000000.npz").write_bytes(b"x" * 1000)
+        os.utime(entry, (1000 + i, 1000 + i))
+    removed = prune(tmp_path, 2500, keep=tmp_path / "current")
+    assert removed == [tmp_path / "old"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["current", "newer"]
+
+
+def test_a_bad_bound_names_its_field():
+    with pytest.raises(ValueError, match="frame_cache.max_gb"):
+        FrameCacheConfig(max_gb=0)
