@@ -1,13 +1,13 @@
 # `semmap run`: frames from a scene, registered into the world frame, fused into a map, detected, scored.
 #   semmap run scene=miniroom_1 registration=fgr_icp detector=lift2d
-#   semmap run -m registration=gt,icp,fgr_icp mapping.voxel_size=0.02,0.05
+#   semmap run -m registration=gt,online,fgr_icp mapping.voxel_size=0.02,0.05
 #   semmap run -m +experiment=registration_variants
 defaults:
   - pipeline_schema   # semmap.pipeline.PipelineConfig: every field typed and overridable
   - scene: miniroom_1
   - path: active
   - sensor: kinect
-  - registration: fgr_icp
+  - registration: online
   - mapping: points
   - detector: lift2d
   - _self_

@@ -11,6 +11,6 @@ hydra:
     n_jobs: 2
   sweeper:
     params:
-      registration: gt,dead_reckoning,fgr_seed,fgr,fgr_icp,icp,rgbd_odometry,multiway
+      registration: gt,dead_reckoning,fgr_seed,fgr,fgr_icp,icp,rgbd_odometry,multiway,online
   sweep:
     dir: outputs/multirun/registration_variants/${now:%Y-%m-%d_%H-%M-%S}
