@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.semmap-installed
 #   make test PIP_FLAGS="--extra-index-url https://download.pytorch.org/whl/cpu"
 PIP_FLAGS ?=
 
-.PHONY: all demo test bench env lock clean
+.PHONY: all demo test bench reports env lock clean
 
 all: test
 
@@ -40,6 +40,10 @@ bench: $(STAMP)
 	$(BIN)/python experiments/bench_mapping.py
 	$(BIN)/python experiments/bench_registration.py
 	$(BIN)/python experiments/bench_detection.py
+
+# Every table in reports/ and docs/ regenerated from the CSV results it names.
+reports: $(STAMP)
+	$(BIN)/python experiments/make_reports.py
 
 # Re-resolve the pins in pyproject.toml into requirements.lock (needs the package registry).
 lock:

@@ -29,6 +29,9 @@ import time
 import numpy as np
 import open3d as o3d
 import pandas as pd
+import small_gicp
+
+from semmap.geometry import back_project
 
 from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
@@ -37,6 +40,7 @@ from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.variants import MIN_POINTS, frame_cloud
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.cache import FrameCacheConfig
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.tables import markdown
 from semmap.types import Trajectory
@@ -103,6 +107,120 @@ def ceiling_row(frames, config: RegistrationConfig) -> dict:
             **{k: v for k, v in err.as_dict().items() if k != "n_poses"}, "failures": blind}
 
 
+def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
+    """The tracking backends side by side on the same frames, each from the odometry prior, nothing fused.
+
+    Each frame's cloud (``voxel_size``, ``stride``, ``max_depth`` as configured) is prepared by the backend's own
+    functions and registered from the odometry prior: small_gicp's VGICP against its incremental Gaussian voxel
+    map (the ``online`` tracker's model, leaf as ``registration.online.model_leaves[-1]``) and its GICP frame to
+    frame; Open3D's tensor point-to-plane ICP and its legacy point-to-plane ICP, frame to frame. No guard, no
+    odometry fusion: the rows compare what each backend costs and how well it registers, not a variant.
+    """
+    voxel = config.voxel_size
+    distance = config.icp_distance_voxels * voxel
+    leaf = config.online.model_leaves[-1] * voxel
+    t_reg = o3d.t.pipelines.registration
+    legacy = o3d.pipelines.registration
+
+    def camera_points(frame):
+        return back_project(frame, np.eye(4), config.max_depth, config.stride)[0]
+
+    def vgicp_model():
+        model = small_gicp.GaussianVoxelMap(leaf)
+        model.set_lru(horizon=config.online.model_horizon, clear_cycle=10)
+
+        def step(points, prior, previous):
+            cloud, _ = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
+                                                    num_neighbors=config.online.neighbours)
+            pose = prior if not len(model) else np.asarray(small_gicp.align(
+                model, cloud, prior, max_correspondence_distance=config.icp_distance_voxels * leaf,
+                max_iterations=config.online.iterations).T_target_source)
+            model.insert(cloud, pose)
+            return pose, None
+        return step
+
+    def gicp_frame():
+        def step(points, prior, previous):
+            cloud, tree = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
+                                                       num_neighbors=config.online.neighbours)
+            if previous is None:
+                return prior, (cloud, tree)
+            (target, target_tree), last = previous
+            init = np.linalg.inv(last) @ prior
+            result = small_gicp.align(target, cloud, target_tree, init, registration_type="GICP",
+                                      max_correspondence_distance=distance, max_iterations=config.online.iterations)
+            return last @ np.asarray(result.T_target_source), (cloud, tree)
+        return step
+
+    def tensor_frame():
+        def step(points, prior, previous):
+            pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(points.astype(np.float32))).voxel_down_sample(voxel)
+            pcd.estimate_normals(max_nn=30, radius=2.5 * voxel)
+            if previous is None:
+                return prior, pcd
+            target, last = previous
+            result = t_reg.icp(pcd, target, distance, o3d.core.Tensor(np.linalg.inv(last) @ prior),
+                               t_reg.TransformationEstimationPointToPlane(),
+                               t_reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations))
+            return last @ result.transformation.numpy(), pcd
+        return step
+
+    def legacy_frame():
+        def step(points, prior, previous):
+            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(voxel)
+            pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+            if previous is None:
+                return prior, pcd
+            target, last = previous
+            result = legacy.registration_icp(pcd, target, distance, np.linalg.inv(last) @ prior,
+                                             legacy.TransformationEstimationPointToPlane(),
+                                             legacy.ICPConvergenceCriteria(max_iteration=config.icp_iterations))
+            return last @ np.asarray(result.transformation), pcd
+        return step
+
+    backends = {"small_gicp VGICP, frame to model": vgicp_model, "small_gicp GICP, frame to frame": gicp_frame,
+                "Open3D tensor point-to-plane ICP, frame to frame": tensor_frame,
+                "Open3D legacy point-to-plane ICP, frame to frame": legacy_frame}
+    stamps = np.array([f.timestamp for f in frames])
+    truth = Trajectory(stamps, np.array([f.pose_gt for f in frames]))
+    points = [camera_points(f) for f in frames]   # back-projection is shared: not part of any backend's time
+    rows = []
+    for name, make in backends.items():
+        step, poses, previous = make(), [], None
+        start = time.perf_counter()
+        for i, frame in enumerate(frames):
+            prior = (np.asarray(frame.pose_gt, float) if i == 0 else
+                     poses[-1] @ np.linalg.inv(frames[i - 1].pose_odom) @ frame.pose_odom)
+            if len(points[i]) < MIN_POINTS:
+                poses.append(prior)   # blind: the odometry carries the step, as every variant does
+                continue
+            pose, state = step(points[i], prior, previous)
+            poses.append(pose)
+            previous = None if state is None else (state, pose)
+        elapsed = time.perf_counter() - start
+        err = trajectory_errors(Trajectory(stamps, np.array(poses)), truth)
+        rows.append({"method": f"backend: {name}", "seed": 0, "frames": len(frames),
+                     **{k: v for k, v in err.as_dict().items() if k != "n_poses"}, "frames_per_s": len(frames) / elapsed})
+    return rows
+
+
+def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
+    """Each row's time per frame over that of small_gicp's frame-to-model tracker on the same scene's frames."""
+    reference = table[table["method"] == "backend: small_gicp VGICP, frame to model"].set_index("scene")["frames_per_s"]
+    ratio = table["scene"].map(reference) / table["frames_per_s"]
+    return table.assign(time_vs_small_gicp=ratio)
+
+
+#: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
+REPORT_COLUMNS = ("scene", "method", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg", "failures",
+                  "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
+
+
+def report_columns(table: pd.DataFrame) -> pd.DataFrame:
+    """The bench's table as ``--csv`` writes it: ``REPORT_COLUMNS`` that it has, in that order."""
+    return table[[c for c in REPORT_COLUMNS if c in table.columns]]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
@@ -117,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
                              "run with the first")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
                         help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
+    parser.add_argument("--backends", nargs="*", default=["miniroom_1"],
+                        help="twins on which the tracking backends also run side by side (about 3 minutes a twin)")
+    parser.add_argument("--csv", help="also write the table to this CSV file")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
@@ -124,12 +245,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.only != "tum":
         for twin in args.twins:
             scene = compose_config("config", [f"scene={twin}"], PipelineConfig).scene
-            source = open_source(scene, PathConfig(max_frames=args.frames), seed=0)
+            source = open_source(scene, PathConfig(max_frames=args.frames), seed=0, cache=FrameCacheConfig())
             log.info("rendering %d frames of the twin %s", source.n_frames, twin)
             frames = [source.frame(i) for i in range(source.n_frames)]
             if all(f.pose_odom is not None for f in frames):
                 rows.append({"scene": f"twin {twin}", **ceiling_row(frames, registration_config(twin, "icp",
                                                                                                  args.overrides))})
+            if twin in args.backends:
+                log.info("twin %s: tracking backends", twin)
+                rows += [{"scene": f"twin {twin}", **row}
+                         for row in backend_rows(frames, registration_config(twin, "online", args.overrides))]
             for method in args.methods:
                 config = registration_config(twin, method, args.overrides)
                 for seed in seeds_of(config, args.seeds):
@@ -145,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
             for seed in seeds_of(config, args.seeds):
                 log.info("TUM fr3/cabinet: %s (seed %d)", method, seed)
                 rows.append({"scene": "TUM fr3/cabinet", **evaluate(config, tum_frames, False, seed)})
-    table = pd.DataFrame(rows)
+    table = with_reference_ratio(pd.DataFrame(rows)) if rows else pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(args.twins) > 1 and len(twins):
         first = twins[twins["seed"] == args.seeds[0]]
@@ -156,9 +281,12 @@ def main(argv: list[str] | None = None) -> int:
         spread = seed_spread(table[~table["scene"].str.startswith("mean")])
         sys.stdout.write(f"ATE of the variants with random draws over seeds {' '.join(map(str, args.seeds))} "
                          "(same frames)\n" + markdown(spread, digits=4) + "\n\n")
-    sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: twin fgr_icp ATE <= 0.03 m, "
-                     "multiway <= 0.02 m; TUM best <= 0.05 m; cost ratio <= 1.3 for incremental variants)\n"
+    sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: online >= 30 frames/s, ATE <= 0.03 m "
+                     "each miniroom and <= 0.02 m their mean, <= 0.20 m each house and <= 0.10 m their mean; icp >= 60 "
+                     "frames/s; fgr_icp >= 15 frames/s and <= 0.05 m mean; cost ratio <= 1.3 for incremental variants)\n"
                      + markdown(table, digits=4) + "\n")
+    if args.csv:
+        report_columns(table).to_csv(args.csv, index=False)
     return 0
 
 

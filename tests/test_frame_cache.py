@@ -19,7 +19,10 @@ SMALL = SensorConfig(width=80, height=60, fx=65.6, fy=65.6, cx=39.5, cy=29.5)
 
 def frames(config, seed=0, n=3):
     source = open_source(SceneSpec(), PathConfig(max_frames=n), SMALL, seed=seed, cache=config)
-    return [source.frame(i) for i in range(source.n_frames)]
+    out = [source.frame(i) for i in range(source.n_frames)]
+    if config is not None:
+        source.frame.cache.flush()   # the background writes, finished
+    return out
 
 
 def assert_same(a, b):

@@ -4,7 +4,8 @@ Frames are keyed by everything that decides their pixels: the render job (scene,
 source code of the synthetic package itself (a digest of its files), so a changed renderer, layout or path
 planner never reads frames rendered by the old one. Each frame is one compressed ``.npz`` written under a
 temporary name and renamed into place, so two jobs filling the same entry at once, or a job killed mid-write,
-leave whole frames or none. A frame that cannot be read is rendered again. The cache is bounded: when a job
+leave whole frames or none; frames are compressed and written by a background thread, beside the run's own work.
+A frame that cannot be read is rendered again. The cache is bounded: when a job
 opens its entry, the least recently used entries of other jobs are deleted until the cache is under
 ``max_gb``.
 """
@@ -18,6 +19,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -26,6 +28,9 @@ import numpy as np
 from semmap.types import Frame, Intrinsics
 
 log = logging.getLogger(__name__)
+#: Deflate level of the cached frames: level 1 writes a 640x480 frame in a third of the time level 6 takes
+#: (numpy's ``savez_compressed``) for a few per cent more bytes.
+COMPRESS_LEVEL = 1
 #: The files whose code decides a rendered frame: every module of this package.
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -70,6 +75,7 @@ class FrameCache:
         self.folder.mkdir(parents=True, exist_ok=True)
         os.utime(self.folder)   # most recently used
         prune(self.root, int(config.max_gb * 2**30), keep=self.folder)
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-cache")
 
     def _path(self, index: int) -> Path:
         return self.folder / f"{index:06d}.npz"
@@ -90,17 +96,28 @@ class FrameCache:
             return None
 
     def put(self, frame: Frame) -> None:
+        """Store ``frame`` (in the background: the interpreter waits for pending writes when it exits)."""
+        self._writer.submit(self._write, frame)
+
+    def flush(self) -> None:
+        """Wait until every frame passed to ``put`` is written."""
+        self._writer.submit(lambda: None).result()
+
+    def _write(self, frame: Frame) -> None:
         k = frame.intrinsics
-        arrays = {"index": frame.index, "timestamp": frame.timestamp, "rgb": frame.rgb, "depth": frame.depth,
-                  "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
+        arrays = {"index": np.asarray(frame.index), "timestamp": np.asarray(frame.timestamp), "rgb": frame.rgb,
+                  "depth": frame.depth, "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
         for name in ("pose_gt", "pose_odom", "instance_ids", "class_ids"):
             if getattr(frame, name) is not None:
-                arrays[name] = getattr(frame, name)
+                arrays[name] = np.asarray(getattr(frame, name))
         tmp = None
         try:
             fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{frame.index:06d}.", suffix=".tmp.npz")
-            with os.fdopen(fd, "wb") as out:
-                np.savez_compressed(out, **arrays)
+            with os.fdopen(fd, "wb") as out, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED,
+                                                             compresslevel=COMPRESS_LEVEL) as archive:
+                for name, array in arrays.items():
+                    with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                        np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
             os.replace(tmp, self._path(frame.index))
         except OSError as err:   # a full disk, or the entry pruned by another job: the run goes on uncached
             log.warning("frame %d not cached in %s: %s", frame.index, self.folder, err)
@@ -143,4 +160,5 @@ def cached(render, cache: FrameCache):
         cache.put(out)
         return out
 
+    frame.cache = cache
     return frame

@@ -1,0 +1,34 @@
+"""Every table in reports/ and docs/ is what its CSV gives: a stale table fails the suite."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from semmap.errors import InputError
+from semmap.reports import render_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_generated_table_matches_its_csv():
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "make_reports.py"), "--check"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_a_marked_table_is_rewritten_from_its_csv_and_the_rest_kept(tmp_path):
+    (tmp_path / "t.csv").write_text("scene,ate_m\nminiroom_1,0.01234\n")
+    text = "# R\n\n<!-- table: t.csv digits=3 -->\n| old |\n<!-- end table -->\nafter\n"
+    fresh = render_tables(text, tmp_path)
+    assert fresh.startswith("# R\n\n<!-- table: t.csv digits=3 -->\n| scene")
+    assert "0.012" in fresh and "| old |" not in fresh and fresh.endswith("<!-- end table -->\nafter\n")
+    assert render_tables(fresh, tmp_path) == fresh
+
+
+def test_a_table_whose_csv_is_missing_names_the_file(tmp_path):
+    with pytest.raises(InputError, match="missing.csv"):
+        render_tables("<!-- table: missing.csv -->\n<!-- end table -->\n", tmp_path)
