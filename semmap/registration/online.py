@@ -71,6 +71,16 @@ class _Keyframe:
     observation: _Observation
 
 
+def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float) -> float:
+    """RMS distance (metres) from ``source``'s points (every ``RMSE_STRIDE``-th, moved by ``transformation``) to
+    their nearest ``target`` points, over those within ``distance``; inf when none is."""
+    points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
+    _, squared = target.tree.batch_nearest_neighbor_search(points)
+    squared = np.asarray(squared)
+    inliers = squared[squared <= distance ** 2]
+    return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+
+
 def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
     """The 6x6 point-to-plane information (rotation, then translation; the cloud's frame) of a registered cloud.
 
@@ -163,12 +173,8 @@ class Online(Registrar):
 
     def _rmse(self, observation: _Observation, pose: np.ndarray) -> float:
         """Inlier RMSE (metres) of ``observation`` at ``pose`` against the last trusted frame's points."""
-        relative = np.linalg.inv(self._last_pose) @ pose
-        points = observation.cloud.points()[::RMSE_STRIDE, :3] @ relative[:3, :3].T + relative[:3, 3]
-        _, sq = self._last.tree.batch_nearest_neighbor_search(points)
-        sq = np.asarray(sq)
-        inliers = sq[sq <= (self.config.icp_distance_voxels * self.config.voxel_size) ** 2]
-        return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+        return inlier_rmse(observation, self._last, np.linalg.inv(self._last_pose) @ pose,
+                           self.config.icp_distance_voxels * self.config.voxel_size)
 
     @property
     def fuses_odometry(self) -> bool:
@@ -268,11 +274,7 @@ class Online(Registrar):
         if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m
                 or moved_deg > online.loop_max_correction_deg):
             return None
-        points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-        _, sq = target.tree.batch_nearest_neighbor_search(points)
-        sq = np.asarray(sq)
-        inliers = sq[sq <= (self.config.icp_distance_voxels * voxel) ** 2]
-        rmse = float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+        rmse = inlier_rmse(source, target, transformation, self.config.icp_distance_voxels * voxel)
         return None if rmse > self.config.max_rmse else (transformation, fitness, rmse)
 
     def _voxel_map(self, observation: _Observation) -> small_gicp.GaussianVoxelMap:
