@@ -4,6 +4,8 @@
 # registration.* or detector.* override still wins):
 # the keyframes are 0.67 s apart (median step 0.155 m and 6.7 degrees, at most 0.23 m and 17 degrees) and come
 # from a real Kinect. Each setting and what it changed is in the README ("The real TUM cabinet").
+# Register it with registration=icp or registration=multiway: the default, online, loses these sparse
+# keyframes without odometry (reports/registration.md).
 scene:
   name: tum_fr3_cabinet
   kind: tum
