@@ -6,11 +6,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from semmap.registration import RegistrationConfig, make_registrar
-from semmap.registration.base import OnlineConfig, se3_exp
-from semmap.registration.online import adjoint, left_information
+from semmap.registration.base import OnlineConfig
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -85,19 +83,6 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
     report = registrar.reports[4]
     assert not report.accepted and report.fallback == "odometry"
     assert ate(poses, blind) < 0.03
-
-
-def test_left_information_gives_the_same_quadratic_form_for_the_same_motion():
-    rng = np.random.default_rng(0)
-    transformation = se3_exp(np.r_[Rotation.random(random_state=1).as_rotvec() * 0.3, rng.normal(size=3)])
-    root = rng.normal(size=(6, 6))
-    right = root @ root.T
-    left = left_information(transformation, right)
-    d_right = rng.normal(size=6) * 1e-4
-    # exp(d_left) T = T exp(d_right) with d_left = Ad_T d_right
-    d_left = adjoint(transformation) @ d_right
-    np.testing.assert_allclose(se3_exp(d_left) @ transformation, transformation @ se3_exp(d_right), atol=1e-9)
-    assert d_left @ left @ d_left == pytest.approx(d_right @ right @ d_right, rel=1e-9)
 
 
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),

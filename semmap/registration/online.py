@@ -24,6 +24,7 @@ counts it twice and bends the graph along its systematic drift.
 from __future__ import annotations
 
 import logging
+from functools import cached_property
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +59,9 @@ class _Observation:
     def size(self) -> int:
         return self.cloud.size()
 
+    @cached_property
     def pcd(self) -> o3d.geometry.PointCloud:
+        """Its points as an Open3D cloud (for the pose graph's edge information), built once."""
         return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.cloud.points()[:, :3]))
 
 
@@ -91,28 +94,6 @@ def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
     points, normals = cloud.points()[:, :3], cloud.normals()[:, :3]
     jacobian = np.hstack([np.cross(points, normals), normals])
     return jacobian.T @ jacobian / sigma ** 2
-
-
-def adjoint(pose: np.ndarray) -> np.ndarray:
-    """The 6x6 adjoint of a rigid motion for twists ordered rotation, then translation."""
-    rotation, t = pose[:3, :3], pose[:3, 3]
-    hat = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-    out = np.zeros((6, 6))
-    out[:3, :3] = rotation
-    out[3:, 3:] = rotation
-    out[3:, :3] = hat @ rotation
-    return out
-
-
-def left_information(transformation: np.ndarray, information: np.ndarray) -> np.ndarray:
-    """An information for a perturbation on the right (``T exp(d)``) as Open3D's pose graph takes it (on the left).
-
-    The registration's information is for ``T_target_source exp(d)``, in the source's frame; Open3D's edge
-    information is for ``exp(d) T_target_source`` (as its ``get_information_matrix_from_point_clouds``
-    computes it). The two perturbations are related by the adjoint of ``T_target_source``.
-    """
-    inverse = np.linalg.inv(adjoint(transformation))
-    return inverse.T @ information @ inverse
 
 
 class Online(Registrar):
@@ -257,7 +238,7 @@ class Online(Registrar):
     def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
         """The edge's information as Open3D's multiway registration computes it, from the two clouds."""
         distance = self.config.icp_distance_voxels * self.config.voxel_size
-        return reg.get_information_matrix_from_point_clouds(source.pcd(), target.pcd(), distance, transformation)
+        return reg.get_information_matrix_from_point_clouds(source.pcd, target.pcd, distance, transformation)
 
     def _verify_loop(self, target: _Observation, source: _Observation,
                      estimate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
