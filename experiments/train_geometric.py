@@ -243,9 +243,9 @@ def bench(args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    # The defaults were chosen by the held-out rooms' OMQ (2026-12-15, README "Detectors on the twins"): 300
-    # training rooms instead of 75 (0.420 -> 0.436), a cluster labelled an object from IoU 0.15 instead of 0.25
-    # (0.440), an MLP of 3 layers of 256 instead of 2 of 128 (0.448).
+    # The defaults were chosen by the held-out rooms' OMQ (2026-12-15, reports/training.md, "geometric's
+    # classifier"): 300 training rooms instead of 75 (0.420 -> 0.436), a cluster labelled an object from IoU
+    # 0.15 instead of 0.25 (0.440), an MLP of 3 layers of 256 instead of 2 of 128 (0.448).
     parser.add_argument("--train-seeds", type=parse_seeds, default=parse_seeds("1000-1299"))
     parser.add_argument("--held-seeds", type=parse_seeds, default=parse_seeds("5000-5014"))
     parser.add_argument("--cache", type=Path, default=Path("outputs/geometric_rooms"))

@@ -1,6 +1,6 @@
 # @package _global_
 # The class prior off and on (BenchBot's class mix, each scene's own ground truth left out) for the map-only
-# detectors on the ten twins, ground-truth poses (README "The class prior"):
+# detectors on the ten twins, ground-truth poses (reports/detectors.md, "Settings"):
 #   semmap run -m +experiment=class_prior
 # then `semmap table DIR` for the OMQ per job.
 defaults:

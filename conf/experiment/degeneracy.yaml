@@ -1,7 +1,7 @@
 # @package _global_
 # Degeneracy-aware odometry fusion on and off, for the two ICP variants on the five minirooms, where it lowered the
 # mean ATE, and three houses, where it raised icp's (registration only:
-# the trajectories' ATE and RPE in each job's metrics.json; README "Degenerate motions"):
+# the trajectories' ATE and RPE in each job's metrics.json; reports/registration_options.md, "Degenerate motions"):
 #   semmap run -m +experiment=degeneracy
 # One 300-frame ATE moves by centimetres with tiny differences, so read the means over the scenes.
 defaults:
