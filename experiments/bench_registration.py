@@ -212,7 +212,7 @@ def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
 
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "method", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg", "failures",
+REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg", "failures",
                   "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
 
@@ -235,6 +235,10 @@ def main(argv: list[str] | None = None) -> int:
                              "run with the first")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
                         help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
+    parser.add_argument("--ablate", nargs="+", default=[], metavar="KEY=VALUE;KEY=VALUE",
+                        help="twins: also run every method with each of these settings (overrides joined by ';', "
+                             "on top of --set), each row labelled with its settings; e.g. --ablate "
+                             "'registration.max_depth=3.0'")
     parser.add_argument("--backends", nargs="*", default=["miniroom_1"],
                         help="twins on which the tracking backends also run side by side (about 3 minutes a twin)")
     parser.add_argument("--csv", help="also write the table to this CSV file")
@@ -256,10 +260,12 @@ def main(argv: list[str] | None = None) -> int:
                 rows += [{"scene": f"twin {twin}", **row}
                          for row in backend_rows(frames, registration_config(twin, "online", args.overrides))]
             for method in args.methods:
-                config = registration_config(twin, method, args.overrides)
-                for seed in seeds_of(config, args.seeds):
-                    log.info("twin %s: %s (seed %d)", twin, method, seed)
-                    rows.append({"scene": f"twin {twin}", **evaluate(config, frames, True, seed)})
+                for settings in ("", *args.ablate):
+                    config = registration_config(twin, method, args.overrides + [s for s in settings.split(";") if s])
+                    for seed in seeds_of(config, args.seeds):
+                        log.info("twin %s: %s %s(seed %d)", twin, method, settings and settings + " ", seed)
+                        rows.append({"scene": f"twin {twin}", "settings": settings or "as configured",
+                                     **evaluate(config, frames, True, seed)})
     if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
@@ -274,7 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(args.twins) > 1 and len(twins):
         first = twins[twins["seed"] == args.seeds[0]]
-        mean = first.groupby("method", sort=False).mean(numeric_only=True).reset_index()
+        keys = ["method", "settings"] if "settings" in first else ["method"]
+        mean = first.groupby(keys, sort=False, dropna=False).mean(numeric_only=True).reset_index()
         table = pd.concat([table, mean.assign(scene=f"mean of {len(args.twins)} twins (seed {args.seeds[0]})")],
                           ignore_index=True)
     if len(args.seeds) > 1 and rows:

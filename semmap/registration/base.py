@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from semmap.registration.odometry import OdometryCalibration
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
@@ -159,6 +160,10 @@ class RegistrationConfig:
     #: prior then only seeds and guards).
     odometry_sigma_m: float = 0.015
     odometry_sigma_deg: float = 0.5
+    #: Fit the odometry's heading drift per metre from the accepted steps as they arrive and remove it from
+    #: every later odometry prior (``odometry.OdometryCalibration``): where the points leave the heading free,
+    #: the fused step then no longer takes the odometry's bias.
+    odometry_calibration: bool = False
     #: Fusion of the ICP variants (``fgr``, ``fgr_icp``, ``icp``) with the odometry: the motions that the
     #: registration's point-to-plane information constrains less than this fraction of its best-constrained one
     #: (a rotation counted as the motion of a point 1 m away) are left to the odometry alone (degeneracy-aware
@@ -307,6 +312,8 @@ class Registrar:
         self.poses: list[np.ndarray] = []
         self.reports: list[StepReport] = []
         self._odom: list[np.ndarray | None] = []
+        self._calibration = OdometryCalibration() if config.odometry_calibration else None
+        self._raw_prior: np.ndarray | None = None   # the last odometry prior before calibration
 
     # -- public ---------------------------------------------------------------------------------------------
 
@@ -324,6 +331,8 @@ class Registrar:
         max_m, max_deg = self.max_jump(prior_name)
         ok = (fitness >= self.config.min_fitness and rmse <= self.config.max_rmse
               and jump_m <= max_m and jump_deg <= max_deg)
+        if ok and prior_name == "odometry" and self._calibration is not None:
+            self._calibration.observe(self.poses[-1], self._raw_prior, pose)
         if ok and prior_name == "odometry" and self.fuses_odometry:
             information = self._information(pose)
             if information is not None:
@@ -405,7 +414,10 @@ class Registrar:
     def _prior(self, frame: Frame) -> tuple[np.ndarray, str]:
         last = self.poses[-1]
         if self.config.prior == "odometry" and frame.pose_odom is not None and self._odom[-1] is not None:
-            return last @ np.linalg.inv(self._odom[-1]) @ frame.pose_odom, "odometry"
+            self._raw_prior = last @ np.linalg.inv(self._odom[-1]) @ frame.pose_odom
+            if self._calibration is None:
+                return self._raw_prior, "odometry"
+            return self._calibration.correct(last, self._raw_prior), "odometry"
         if self.config.prior != "none" and len(self.poses) >= 2:
             return last @ np.linalg.inv(self.poses[-2]) @ last, "constant_velocity"
         return last.copy(), "previous"
