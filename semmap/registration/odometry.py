@@ -7,9 +7,8 @@ takes the odometry's heading, bias included, so the heading error grows with the
 the position error. The calibration fits the drift by least squares from the registered steps that moved and
 removes it from the odometry prior before the prior seeds, guards and is fused with the next registration.
 
-The distance scale is not fitted: the registered steps are not an unbiased measure of it (on the twins they
-come out shorter than the true ones by about as much as the odometry's scale error), so a fitted scale
-moved the prior away from the truth rather than towards it (reports/registration.md).
+Only the heading drift is removed; the odometry's distance scale error stays in the prior, for the
+registration to correct along the path.
 """
 
 from __future__ import annotations
