@@ -15,8 +15,8 @@ process. Before each variant the bench seeds it as ``semmap run`` does (``seed``
 what ``semmap run ... registration=METHOD`` gives on the same frames. ``--seeds 0 1 2`` runs the variants that
 use FGR (``fgr_seed``, ``fgr``, ``fgr_icp``) once per seed on the same frames and adds their mean and range: one
 300-frame FGR trajectory is one draw, and its ATE moves by centimetres from one seed to the next. So does every
-variant whose planes RANSAC fits (``registration.snap_planes``, ``level_initial_pose``: the TUM scene's): on the
-TUM keyframes one draw decides whether ``icp`` keeps its track.
+variant whose planes RANSAC fits (``registration.clouds.snap_planes``, ``registration.anchor.level_initial_pose``:
+the TUM scene's): on the TUM keyframes one draw decides whether ``icp`` keeps its track.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
 from semmap.pipeline import PipelineConfig
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
-from semmap.registration.variants import MIN_POINTS, frame_cloud
+from semmap.registration.clouds import MIN_POINTS, frame_cloud
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.cache import FrameCacheConfig
@@ -89,7 +89,7 @@ def incremental_ceiling(frames, config: RegistrationConfig) -> tuple[np.ndarray,
     such a frame: the odometry's error over the blind steps stays in the trajectory (only a loop closure, as in
     ``multiway``, removes it).
     """
-    blind = np.array([len(frame_cloud(f, config).points) < MIN_POINTS for f in frames])
+    blind = np.array([len(frame_cloud(f, config.clouds).points) < MIN_POINTS for f in frames])
     poses = [np.asarray(frames[0].pose_gt, float)]
     for i in range(1, len(frames)):
         a, b = (frames[i - 1].pose_odom, frames[i].pose_odom) if blind[i - 1] or blind[i] else (
@@ -116,14 +116,14 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     frame; Open3D's tensor point-to-plane ICP and its legacy point-to-plane ICP, frame to frame. No guard, no
     odometry fusion: the rows compare what each backend costs and how well it registers, not a variant.
     """
-    voxel = config.voxel_size
-    distance = config.icp_distance_voxels * voxel
+    voxel = config.clouds.voxel_size
+    distance = config.clouds.distance_voxels * voxel
     leaf = config.online.model_leaves[-1] * voxel
     t_reg = o3d.t.pipelines.registration
     legacy = o3d.pipelines.registration
 
     def camera_points(frame):
-        return back_project(frame, np.eye(4), config.max_depth, config.stride)[0]
+        return back_project(frame, np.eye(4), config.clouds.max_depth, config.clouds.stride)[0]
 
     def vgicp_model():
         model = small_gicp.GaussianVoxelMap(leaf)
@@ -133,7 +133,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
             cloud, _ = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
                                                     num_neighbors=config.online.neighbours)
             pose = prior if not len(model) else np.asarray(small_gicp.align(
-                model, cloud, prior, max_correspondence_distance=config.icp_distance_voxels * leaf,
+                model, cloud, prior, max_correspondence_distance=config.clouds.distance_voxels * leaf,
                 max_iterations=config.online.iterations).T_target_source)
             model.insert(cloud, pose)
             return pose, None
@@ -161,7 +161,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
             target, last = previous
             result = t_reg.icp(pcd, target, distance, o3d.core.Tensor(np.linalg.inv(last) @ prior),
                                t_reg.TransformationEstimationPointToPlane(),
-                               t_reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations))
+                               t_reg.ICPConvergenceCriteria(max_iteration=config.icp.iterations))
             return last @ result.transformation.numpy(), pcd
         return step
 
@@ -174,7 +174,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
             target, last = previous
             result = legacy.registration_icp(pcd, target, distance, np.linalg.inv(last) @ prior,
                                              legacy.TransformationEstimationPointToPlane(),
-                                             legacy.ICPConvergenceCriteria(max_iteration=config.icp_iterations))
+                                             legacy.ICPConvergenceCriteria(max_iteration=config.icp.iterations))
             return last @ np.asarray(result.transformation), pcd
         return step
 
@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                              + ", and any that fits planes by RANSAC), each run on the same frames; the others "
                              "run with the first")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="Hydra overrides for every run, e.g. --set registration.max_depth=5")
+                        help="Hydra overrides for every run, e.g. --set registration.clouds.max_depth=5")
     parser.add_argument("--backends", nargs="*", default=["miniroom_1"],
                         help="twins on which the tracking backends also run side by side (about 3 minutes a twin)")
     parser.add_argument("--csv", help="also write the table to this CSV file")
@@ -292,9 +292,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def seeds_of(config: RegistrationConfig, seeds: list[int]) -> list[int]:
     """The seeds a variant runs with: all of them where Open3D's generator decides results (the FGR variants,
-    and any variant whose clouds' planes are fitted by RANSAC: ``snap_planes``, ``level_initial_pose``), the
-    first for the deterministic ones."""
-    random = config.method in RANDOM_METHODS or config.snap_planes > 0 or config.level_initial_pose
+    and any variant whose clouds' planes are fitted by RANSAC: ``clouds.snap_planes``,
+    ``anchor.level_initial_pose``), the first for the deterministic ones."""
+    random = (config.method in RANDOM_METHODS or config.clouds.snap_planes > 0
+              or config.anchor.level_initial_pose)
     return list(seeds) if random else list(seeds[:1])
 
 

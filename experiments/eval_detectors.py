@@ -58,7 +58,7 @@ QUIET = ["record.enabled=false", "progress=false"]
 FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
 #: Keys left out of job folder names (paths with slashes; one eval folder uses one value of each).
 EXCLUDE = ("hydra.job.config.override_dirname.exclude_keys=[" + ",".join(
-    ["progress", "resume", "registration.trajectory", "scene.kind", "scene.root", "detector.weights"]) + "]")
+    ["progress", "resume", "registration.replay.trajectory", "scene.kind", "scene.root", "detector.weights"]) + "]")
 
 
 def summarise(runs: pd.DataFrame, registration: str | None = None) -> pd.DataFrame:
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                       out / "fgr_icp", args.jobs)
             if others:
                 sweep(["registration=replay", f"detector={','.join(others)}",
-                       f"registration.trajectory={registered}/${{scene.name}}/trajectory_est.txt", *cached,
+                       f"registration.replay.trajectory={registered}/${{scene.name}}/trajectory_est.txt", *cached,
                        *common], out / "fgr_icp_replayed", args.jobs)
     sweeps = [(out / name, relabel) for name, relabel in
               (("gt", None), ("fgr_icp", None), ("fgr_icp_replayed", "fgr_icp")) if (out / name).exists()]

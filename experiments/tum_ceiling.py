@@ -33,9 +33,9 @@ from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from semmap.evaluation.trajectory import trajectory_errors
-from semmap.registration import RegistrationConfig
+from semmap.registration import CloudsConfig
 from semmap.registration.base import pose_difference
-from semmap.registration.variants import frame_cloud
+from semmap.registration.clouds import frame_cloud
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.tables import markdown
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--distance", type=float, default=0.03, help="ICP correspondence distance, metres")
     parser.add_argument("--max-depth", type=float, default=3.0)
     parser.add_argument("--snap-planes", type=int, default=0,
-                        help="snap each keyframe's largest planes onto their fit (registration.snap_planes)")
+                        help="snap each keyframe's largest planes onto their fit (registration.clouds.snap_planes)")
     parser.add_argument("--graph-window", type=int, default=5,
                         help="the pose graph joins keyframes at most this many apart around the loop")
     parser.add_argument("--no-progress", action="store_true")
@@ -109,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     source = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
     frames = [source.frame(i) for i in range(source.n_frames)]
-    config = RegistrationConfig(max_depth=args.max_depth, stride=1, snap_planes=args.snap_planes)
-    clouds = [frame_cloud(f, config, voxel=args.voxel) for f in tqdm(frames, desc="clouds", disable=args.no_progress)]
+    settings = CloudsConfig(max_depth=args.max_depth, stride=1, snap_planes=args.snap_planes)
+    clouds = [frame_cloud(f, settings, voxel=args.voxel) for f in tqdm(frames, desc="clouds", disable=args.no_progress)]
     truth = Trajectory(np.array([f.timestamp for f in frames]), np.stack([f.pose_gt for f in frames]))
     rows = []
     for method in ("point_to_plane", "colored", "generalized"):

@@ -56,10 +56,10 @@ def test_every_job_of_the_experiment_composes(name):
 def test_the_ladder_adds_one_fix_at_a_time():
     rungs = [run_config([f"+experiment={name}"]) for name, _ in LADDER]
     report, anchored, icp, all_classes, calibrated = rungs
-    assert (report.registration.method, report.registration.anchor) == ("fgr_seed", "fixed")
+    assert (report.registration.method, report.registration.anchor.kind) == ("fgr_seed", "fixed")
     assert report.detector.classes == ["bed", "table", "couch", "chair", "toilet"]
     assert report.detector.labels == "one_hot" and report.detector.one_hot_confidence == 0.9
-    assert anchored.registration.anchor == "initial_pose" and anchored.detector == report.detector
+    assert anchored.registration.anchor.kind == "initial_pose" and anchored.detector == report.detector
     assert icp.registration.method == "fgr_icp" and icp.detector == anchored.detector
     assert all_classes.detector.classes == [] and all_classes.registration == icp.registration
     assert calibrated.detector.labels == "calibrated" and calibrated.registration == icp.registration
@@ -153,10 +153,11 @@ def test_the_incremental_ceiling_takes_the_true_steps_and_the_odometrys_into_and
 
 
 def test_the_registration_bench_repeats_every_variant_that_ransac_decides_over_the_seeds():
-    from semmap.registration import RegistrationConfig
+    from semmap.registration import AnchorConfig, CloudsConfig, RegistrationConfig
 
     seeds_of = _script("bench_registration").seeds_of
     assert seeds_of(RegistrationConfig(method="icp"), [0, 1, 2]) == [0]
     assert seeds_of(RegistrationConfig(method="fgr_icp"), [0, 1, 2]) == [0, 1, 2]
-    assert seeds_of(RegistrationConfig(method="icp", snap_planes=1), [0, 1, 2]) == [0, 1, 2]
-    assert seeds_of(RegistrationConfig(method="multiway", level_initial_pose=True), [4, 5]) == [4, 5]
+    assert seeds_of(RegistrationConfig(method="icp", clouds=CloudsConfig(snap_planes=1)), [0, 1, 2]) == [0, 1, 2]
+    levelled = RegistrationConfig(method="multiway", anchor=AnchorConfig(level_initial_pose=True))
+    assert seeds_of(levelled, [4, 5]) == [4, 5]

@@ -68,13 +68,13 @@ def test_replaying_a_runs_trajectory_reproduces_its_map_and_a_short_file_names_t
     proc, icp = semmap_run(["registration=icp", "max_frames=8", *args], tmp_path / "icp")
     assert proc.returncode == 0, proc.stderr
     trajectory = icp / "trajectory_est.txt"
-    proc, replay = semmap_run(["registration=replay", f"registration.trajectory={trajectory}", "max_frames=8", *args],
-                              tmp_path / "replay")
+    proc, replay = semmap_run(["registration=replay", f"registration.replay.trajectory={trajectory}", "max_frames=8",
+                               *args], tmp_path / "replay")
     assert proc.returncode == 0, proc.stderr
     ran, replayed = (json.loads((d / "metrics.json").read_text()) for d in (icp, replay))
     assert replayed["ate_rmse_m"] == pytest.approx(ran["ate_rmse_m"], abs=1e-9)
     assert replayed["omq"] == pytest.approx(ran["omq"], abs=1e-9)
-    proc, _ = semmap_run(["registration=replay", f"registration.trajectory={trajectory}", "max_frames=9", *args],
+    proc, _ = semmap_run(["registration=replay", f"registration.replay.trajectory={trajectory}", "max_frames=9", *args],
                          tmp_path / "short")
     assert proc.returncode == 2
     assert f"{trajectory}: timestamp: no pose" in proc.stderr and "frame 8" in proc.stderr

@@ -9,9 +9,12 @@ import open3d as o3d
 import pytest
 from scipy.spatial.transform import Rotation
 
-from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
+from semmap.registration import (ESTIMATORS, AnchorConfig, CloudsConfig, FgrConfig, IcpConfig, MultiwayConfig,
+                                 PriorConfig, RegistrationConfig, make_registrar)
 from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
-from semmap.registration.variants import point_to_plane_information, snap_planes, without_degenerate
+from semmap.registration.clouds import snap_planes
+from semmap.registration.variants import point_to_plane_information, without_degenerate
+from semmap.errors import InputError
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig
@@ -97,8 +100,8 @@ def test_fgr_icp_best_keeps_the_better_fit_of_icp_from_fgr_and_from_the_prior(fr
     poses = {}
     for init in ("fgr", "best"):
         # without the odometry fusion, which would pull the kept pose towards the prior
-        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr_icp_init=init, odometry_sigma_m=0.0,
-                                                      odometry_sigma_deg=0.0))
+        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr=FgrConfig(icp_init=init),
+                                                      prior=PriorConfig(odometry_sigma_m=0.0, odometry_sigma_deg=0.0)))
         registrar.step(frames[0])
         target_pose = [registrar._prior(frames[1])[0]]
         report = registrar.step(frames[1])
@@ -119,7 +122,8 @@ def test_fgr_seed_accumulates_the_full_map_so_its_cost_grows(frames):
 
 
 def test_multiway_closes_the_loop_of_the_initial_spin(frames):
-    registrar, poses = run("multiway", frames[:37], loop_min_gap=30)   # frame 35 is back at frame 0's pose
+    # frame 35 is back at frame 0's pose
+    registrar, poses = run("multiway", frames[:37], multiway=MultiwayConfig(loop_min_gap=30))
     assert registrar.loop_closures >= 1
     assert ate(poses, frames[:37]) < 0.03
 
@@ -129,13 +133,13 @@ def test_multiway_holds_its_pose_graph_to_the_wheel_odometry_with_the_weight_its
     exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[:16]]
     for i in range(8, 12):
         exact[i] = dataclasses.replace(exact[i], depth=np.zeros_like(exact[i].depth))
-    trusted, poses = run("multiway", exact, odometry_sigma_m=1e-5, odometry_sigma_deg=1e-3)
+    trusted, poses = run("multiway", exact, prior=PriorConfig(odometry_sigma_m=1e-5, odometry_sigma_deg=1e-3))
     assert trusted.failures >= 4
     assert ate(poses, exact) < 1e-3
-    _, untrusted = run("multiway", exact, odometry_sigma_m=0.0, odometry_sigma_deg=0.0)
+    _, untrusted = run("multiway", exact, prior=PriorConfig(odometry_sigma_m=0.0, odometry_sigma_deg=0.0))
     assert ate(untrusted, exact) > 2 * ate(poses, exact)
-    with pytest.raises(ValueError, match="odometry_sigma"):
-        RegistrationConfig(odometry_sigma_m=0.01, odometry_sigma_deg=0.0)
+    with pytest.raises(ValueError, match="registration.prior.odometry_sigma_m"):
+        PriorConfig(odometry_sigma_m=0.01, odometry_sigma_deg=0.0)
 
 
 def test_se3_log_and_exp_are_inverse_for_motions_far_from_small():
@@ -165,23 +169,23 @@ def test_an_ideal_single_wall_leaves_the_motion_along_it_to_the_odometry_and_fix
     truth[:3, 3] = [2.0, 1.0, 0.6]
     source, target = _wall(truth, noise_m=0.0)
     config = RegistrationConfig()
-    information = point_to_plane_information(source, target, truth, config)
+    information = point_to_plane_information(source, target, truth, config.clouds)
     strength = np.linalg.eigvalsh(information)   # the wall fixes 3 motions (depth, 2 tilts), the others are free
     assert strength[2] < 1e-9 * strength[3]
     # registration slid 4 cm along the wall (camera x) and is exact across it; the odometry is 1 cm off in both
     slid = truth @ se3_exp(np.array([0, 0, 0, 0.04, 0, 0]))
     prior = truth @ se3_exp(np.array([0, 0, 0, 0.01, 0, 0.01]))
-    fused = fuse_with_odometry(slid, information, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    fused = fuse_with_odometry(slid, information, prior, config.prior.odometry_sigma_m, config.prior.odometry_sigma_deg)
     along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
     assert abs(along - 0.01) < 1e-3 and abs(across) < 1e-3
     # the noise of a real wall's normals gives the slide some information, and 4000 points outweigh one step ...
     source, target = _wall(truth, noise_m=0.003)
-    noisy = point_to_plane_information(source, target, truth, config)
-    fused = fuse_with_odometry(slid, noisy, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    noisy = point_to_plane_information(source, target, truth, config.clouds)
+    fused = fuse_with_odometry(slid, noisy, prior, config.prior.odometry_sigma_m, config.prior.odometry_sigma_deg)
     assert (np.linalg.inv(truth) @ fused)[0, 3] > 0.035
     # ... unless the degenerate directions are dropped: then the slide is the odometry's again
     dropped = without_degenerate(noisy, 0.003)
-    fused = fuse_with_odometry(slid, dropped, prior, config.odometry_sigma_m, config.odometry_sigma_deg)
+    fused = fuse_with_odometry(slid, dropped, prior, config.prior.odometry_sigma_m, config.prior.odometry_sigma_deg)
     along, _, across = (np.linalg.inv(truth) @ fused)[:3, 3]
     assert abs(along - 0.01) < 2e-3 and abs(across) < 1e-3
     # a registration constrained in every direction is left where it is
@@ -193,7 +197,7 @@ def test_the_icp_variants_fuse_without_a_noisy_walls_slide_and_rgbd_odometry_kee
     truth = np.eye(4)
     source, target = _wall(truth, noise_m=0.003)
     for method, ratio, free in (("icp", 0.003, 3), ("fgr_icp", 0.003, 3), ("icp", 0.0, 0), ("rgbd_odometry", 0.003, 0)):
-        registrar = make_registrar(RegistrationConfig(method=method, degeneracy_ratio=ratio))
+        registrar = make_registrar(RegistrationConfig(method=method, prior=PriorConfig(degeneracy_ratio=ratio)))
         if method == "rgbd_odometry":
             registrar._current, registrar._target = (None, source), target
         else:
@@ -210,23 +214,23 @@ def test_without_degenerate_drops_only_the_directions_weaker_than_the_ratio():
     np.testing.assert_allclose(np.sort(kept)[3:], [1e7, 5e7, 1e8], rtol=1e-6)
     assert np.all(np.abs(np.sort(kept)[:3]) < 1e-3)   # 2e5 and below are under 0.003 x 1e8
     np.testing.assert_array_equal(without_degenerate(information, 0.0), information)
-    with pytest.raises(ValueError, match="degeneracy_ratio"):
-        RegistrationConfig(degeneracy_ratio=1.5)
+    with pytest.raises(ValueError, match="registration.prior.degeneracy_ratio"):
+        PriorConfig(degeneracy_ratio=1.5)
 
 
 def test_icp_fused_with_exact_odometry_follows_it_more_closely_than_icp_alone(frames):
     # exact odometry trusted to a millimetre: ICP's accepted steps are pulled onto it, and without fusion they are not
     exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[::2]]
-    fused, poses = run("icp", exact, odometry_sigma_m=1e-3, odometry_sigma_deg=0.01)
+    fused, poses = run("icp", exact, prior=PriorConfig(odometry_sigma_m=1e-3, odometry_sigma_deg=0.01))
     assert fused.fuses_odometry and fused.failures < len(exact) // 2
-    _, alone = run("icp", exact, odometry_sigma_m=0.0, odometry_sigma_deg=0.0)
+    _, alone = run("icp", exact, prior=PriorConfig(odometry_sigma_m=0.0, odometry_sigma_deg=0.0))
     assert ate(poses, exact) < 0.5 * ate(alone, exact)
     assert not make_registrar(RegistrationConfig(method="multiway")).fuses_odometry
     assert not make_registrar(RegistrationConfig(method="fgr_seed")).fuses_odometry
 
 
 def test_unknown_method_is_rejected_with_the_known_ones():
-    with pytest.raises(ValueError, match="fgr_icp"):
+    with pytest.raises(InputError, match="registration.method: unknown method 'magic'; known: gt, dead_reckoning, "):
         RegistrationConfig(method="magic")
 
 
@@ -256,8 +260,8 @@ def test_snap_planes_flattens_the_largest_plane_onto_its_fit_with_normals_toward
     again = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.vstack([floor, box])))
     again.estimate_normals()
     assert snap_planes(again, np.zeros(3), 3, 0.02, 0.5) == 1
-    with pytest.raises(ValueError, match="snap_planes"):
-        RegistrationConfig(snap_planes=-1)
+    with pytest.raises(ValueError, match="registration.clouds.snap_planes"):
+        CloudsConfig(snap_planes=-1)
 
 
 def test_multiway_window_edges_outvote_one_slipped_step(frames):
@@ -268,8 +272,9 @@ def test_multiway_window_edges_outvote_one_slipped_step(frames):
     slip[:3, 3] = [0.0, 0.06, 0.0]
     results = {}
     for window in (1, 4):
-        registrar = make_registrar(RegistrationConfig(method="multiway", graph_window=window, graph_distance_m=0.1,
-                                                       odometry_sigma_m=0.0, odometry_sigma_deg=0.0))
+        registrar = make_registrar(RegistrationConfig(
+            method="multiway", multiway=MultiwayConfig(graph_window=window, graph_distance_m=0.1),
+            prior=PriorConfig(odometry_sigma_m=0.0, odometry_sigma_deg=0.0)))
         for f in some:
             registrar.step(f)
         registrar.poses[10:] = [slip @ p for p in registrar.poses[10:]]
@@ -277,8 +282,8 @@ def test_multiway_window_edges_outvote_one_slipped_step(frames):
     assert results[1][0].window_edges == 0 and results[4][0].window_edges > 30
     assert results[1][1] > 0.03
     assert results[4][1] < 0.5 * results[1][1]
-    with pytest.raises(ValueError, match="graph_window"):
-        RegistrationConfig(graph_window=0)
+    with pytest.raises(ValueError, match="registration.multiway.graph_window"):
+        MultiwayConfig(graph_window=0)
 
 
 def _tilted(pose: np.ndarray, degrees: float) -> np.ndarray:
@@ -290,7 +295,7 @@ def _tilted(pose: np.ndarray, degrees: float) -> np.ndarray:
 
 def test_a_tilted_initial_pose_is_levelled_on_the_first_frames_floor_keeping_its_position_and_heading(frames):
     first = dataclasses.replace(frames[0], pose_gt=_tilted(frames[0].pose_gt, 3.0))
-    _, poses = run("icp", [first], level_initial_pose=True)
+    _, poses = run("icp", [first], anchor=AnchorConfig(level_initial_pose=True))
     true = frames[0].pose_gt
     turn = Rotation.from_matrix(poses[0][:3, :3] @ true[:3, :3].T)
     assert np.degrees(turn.magnitude()) < 0.3          # the 3 degrees of tilt are gone (the floor's noise stays)
@@ -305,11 +310,11 @@ def test_a_first_frame_without_a_floor_keeps_its_initial_pose_and_says_so(caplog
     level = np.array([[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
     wall = Frame(index=0, timestamp=0.0, rgb=np.zeros((k["height"], k["width"], 3), np.uint8), depth=depth,
                  intrinsics=Intrinsics(**k), pose_gt=_tilted(level, 4.0))
-    _, poses = run("icp", [wall], level_initial_pose=True)
+    _, poses = run("icp", [wall], anchor=AnchorConfig(level_initial_pose=True))
     np.testing.assert_allclose(poses[0], wall.pose_gt)
     assert "no floor" in caplog.text
-    with pytest.raises(ValueError, match="level_max_tilt_deg"):
-        RegistrationConfig(level_max_tilt_deg=0)
+    with pytest.raises(ValueError, match="registration.anchor.level_max_tilt_deg"):
+        AnchorConfig(level_max_tilt_deg=0)
 
 
 @pytest.mark.parametrize("method", ["icp", "fgr_icp"])
@@ -332,7 +337,7 @@ def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_veloc
 
     reports = {}
     for on in (False, True):
-        registrar = make_registrar(RegistrationConfig(method=method, icp_from_previous=on))
+        registrar = make_registrar(RegistrationConfig(method=method, icp=IcpConfig(from_previous=on)))
         for f in blind[:2]:
             registrar.step(f)
         started["previous"] = registrar.poses[-1]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from semmap.registration import RegistrationConfig, make_registrar
-from semmap.registration.base import OnlineConfig
+from semmap.registration import OnlineConfig
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.paths import PathConfig

@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 import semmap
 from semmap.errors import InputError
 from semmap.io.tum import pose_from_tum, pose_to_tum, read_tum_trajectory, write_tum_trajectory
-from semmap.registration import RegistrationConfig
-from semmap.registration.variants import frame_cloud
+from semmap.registration import CloudsConfig
+from semmap.registration.clouds import frame_cloud
 from semmap.sources.tum import (
     associate_timestamps,
     bundled_tum_cabinet_dir,
@@ -257,7 +257,7 @@ def test_snapping_the_kinects_floor_removes_the_yaw_bias_of_point_to_plane_icp(c
     reg = o3d.pipelines.registration
     biases = {}
     for snap in (0, 1):
-        config = RegistrationConfig(stride=1, snap_planes=snap)
+        config = CloudsConfig(stride=1, snap_planes=snap)
         o3d.utility.random.seed(0)
         clouds = [frame_cloud(cabinet.frame(i), config, voxel=0.015) for i in range(1, 14)]
         poses = cabinet.poses.poses[1:14]
@@ -281,9 +281,12 @@ def test_the_cabinet_scene_sets_how_it_is_registered_and_the_command_line_still_
         return compose_config("config", list(overrides), PipelineConfig).registration
 
     tum = registration("scene=tum_fr3_cabinet", "registration=multiway")
-    assert (tum.method, tum.snap_planes, tum.icp_method, tum.graph_window) == ("multiway", 1, "point_to_plane", 10)
-    assert tum.icp_from_previous and tum.level_initial_pose
-    overridden = registration("scene=tum_fr3_cabinet", "registration=icp", "registration.icp_method=colored")
-    assert overridden.icp_method == "colored"
+    assert (tum.method, tum.clouds.snap_planes, tum.icp.method, tum.multiway.graph_window) == (
+        "multiway", 1, "point_to_plane", 10)
+    assert tum.icp.from_previous and tum.anchor.level_initial_pose
+    overridden = registration("scene=tum_fr3_cabinet", "registration=icp", "registration.icp.method=colored",
+                              "registration.clouds.voxel_size=0.02")
+    assert (overridden.icp.method, overridden.clouds.voxel_size, overridden.clouds.stride) == ("colored", 0.02, 1)
     twin = registration("scene=miniroom_1", "registration=multiway")
-    assert (twin.snap_planes, twin.icp_method, twin.graph_window, twin.icp_from_previous) == (0, "colored", 1, False)
+    assert (twin.clouds.snap_planes, twin.icp.method, twin.multiway.graph_window, twin.icp.from_previous) == (
+        0, "colored", 1, False)

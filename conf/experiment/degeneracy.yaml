@@ -15,6 +15,6 @@ hydra:
     params:
       scene: miniroom_1,miniroom_2,miniroom_3,miniroom_4,miniroom_5,house_1,house_2,house_3
       registration: icp,fgr_icp
-      registration.degeneracy_ratio: 0,0.003
+      registration.prior.degeneracy_ratio: 0,0.003
   sweep:
     dir: outputs/multirun/degeneracy/${now:%Y-%m-%d_%H-%M-%S}

@@ -6,4 +6,5 @@ defaults:
   - _self_
 
 registration:
-  anchor: initial_pose
+  anchor:
+    kind: initial_pose

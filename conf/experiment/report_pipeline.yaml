@@ -11,7 +11,8 @@ defaults:
   - override /detector: lift2d
 
 registration:
-  anchor: fixed
+  anchor:
+    kind: fixed
 detector:
   classes: [bed, table, couch, chair, toilet]
   labels: one_hot

@@ -12,6 +12,6 @@ hydra:
   sweeper:
     params:
       mapping.voxel_size: 0.01,0.02,0.03,0.05
-      registration.voxel_size: 0.02,0.03,0.05,0.08
+      registration.clouds.voxel_size: 0.02,0.03,0.05,0.08
   sweep:
     dir: outputs/multirun/voxel_sizes/${now:%Y-%m-%d_%H-%M-%S}

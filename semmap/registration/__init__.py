@@ -22,8 +22,19 @@ Variants (``registration.method``):
 ``online``         the default: VGICP tracking (small_gicp) against a persistent Gaussian voxel model, fused with
                    the odometry, and a keyframe pose graph whose loops are verified and optimised as frames arrive
 ``replay``         the poses of a TUM trajectory file (another run's estimate), matched by timestamp
+
+Settings (``semmap.registration.settings``): ``registration.method``, then one part per concern, each
+``registration.<part>.<field>``: the shared ``clouds``, ``guard``, ``prior`` and ``anchor``, and the variant
+families' ``icp``, ``fgr``, ``multiway``, ``online`` and ``replay``. The variants are registered (name -> class) in
+``semmap.registration.registry``.
 """
 
-from semmap.registration.base import ESTIMATORS, METHODS, RegistrationConfig, Registrar, StepReport, make_registrar
+from semmap.registration.base import Registrar, StepReport
+from semmap.registration.registry import ESTIMATORS, METHODS, REGISTRY, RegistrationConfig, make_registrar
+from semmap.registration.settings import (AnchorConfig, CloudsConfig, FgrConfig, GuardConfig, IcpConfig,
+                                          MultiwayConfig, OnlineConfig, PriorConfig, RegistrationSettings,
+                                          ReplayConfig)
 
-__all__ = ["ESTIMATORS", "METHODS", "RegistrationConfig", "Registrar", "StepReport", "make_registrar"]
+__all__ = ["ESTIMATORS", "METHODS", "REGISTRY", "AnchorConfig", "CloudsConfig", "FgrConfig", "GuardConfig", "IcpConfig",
+           "MultiwayConfig", "OnlineConfig", "PriorConfig", "RegistrationConfig", "RegistrationSettings", "Registrar",
+           "ReplayConfig", "StepReport", "make_registrar"]

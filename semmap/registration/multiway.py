@@ -17,7 +17,8 @@ import numpy as np
 import open3d as o3d
 
 from semmap.registration.base import odometry_information, pose_difference
-from semmap.registration.variants import MIN_POINTS, Icp, frame_cloud, icp
+from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.variants import Icp, icp
 
 log = logging.getLogger(__name__)
 reg = o3d.pipelines.registration
@@ -37,7 +38,7 @@ class Multiway(Icp):
 
     def _accepted(self, frame, pose, trusted):
         if self._source is None:
-            self._source = frame_cloud(frame, self.config)
+            self._source = frame_cloud(frame, self.config.clouds)
         self._clouds.append(self._source)   # one per frame: the pose graph has a node for each
         self._odometry.append(frame.pose_odom)
         super()._accepted(frame, pose, trusted)
@@ -49,9 +50,9 @@ class Multiway(Icp):
     def _odometry_edges(self) -> list[reg.PoseGraphEdge]:
         """Edges of the wheel odometry's motion between consecutive frames (none without odometry for all)."""
         cfg = self.config
-        if cfg.prior != "odometry" or cfg.odometry_sigma_m <= 0 or any(p is None for p in self._odometry):
+        if cfg.prior.kind != "odometry" or cfg.prior.odometry_sigma_m <= 0 or any(p is None for p in self._odometry):
             return []
-        info = odometry_information(cfg.odometry_sigma_m, cfg.odometry_sigma_deg)
+        info = odometry_information(cfg.prior.odometry_sigma_m, cfg.prior.odometry_sigma_deg)
         odom = self._odometry
         return [reg.PoseGraphEdge(i, i + 1, np.linalg.inv(odom[i + 1]) @ odom[i], info, uncertain=False)
                 for i in range(len(odom) - 1)]
@@ -72,7 +73,8 @@ class Multiway(Icp):
         if result is None:
             return None
         jump_m, jump_deg = pose_difference(init, np.asarray(result.transformation))
-        if result.fitness < cfg.loop_min_fitness or jump_m > cfg.max_jump_m or jump_deg > cfg.max_jump_deg:
+        if (result.fitness < cfg.multiway.loop_min_fitness or jump_m > cfg.guard.max_jump_m
+                or jump_deg > cfg.guard.max_jump_deg):
             return None
         info = self._information(a, b, distance, result.transformation)
         return reg.PoseGraphEdge(a, b, result.transformation, info, uncertain=True)
@@ -82,7 +84,7 @@ class Multiway(Icp):
         if len(poses) < 2:
             return poses
         cfg = self.config
-        distance = cfg.icp_distance_voxels * cfg.voxel_size
+        distance = cfg.clouds.distance_voxels * cfg.clouds.voxel_size
         graph = reg.PoseGraph()
         for pose in poses:
             graph.nodes.append(reg.PoseGraphNode(pose))
@@ -95,25 +97,26 @@ class Multiway(Icp):
             graph.edges.append(edge)
         self.loop_closures = self.window_edges = 0   # counts of this graph
         for a in range(len(poses)):
-            for b in range(a + 2, min(a + cfg.graph_window + 1, len(poses))):
+            for b in range(a + 2, min(a + cfg.multiway.graph_window + 1, len(poses))):
                 edge = self._edge(a, b, poses, distance)
                 if edge is not None:
                     graph.edges.append(edge)
                     self.window_edges += 1
-        keys = list(range(0, len(poses), cfg.keyframe_every))
+        keys = list(range(0, len(poses), cfg.multiway.keyframe_every))
         centres = poses[keys, :3, 3]
         for a_pos, a in enumerate(keys):
             for b_pos in range(a_pos + 1, len(keys)):
                 b = keys[b_pos]
-                if b - a < cfg.loop_min_gap or np.linalg.norm(centres[a_pos] - centres[b_pos]) > cfg.loop_radius_m:
+                if (b - a < cfg.multiway.loop_min_gap
+                        or np.linalg.norm(centres[a_pos] - centres[b_pos]) > cfg.multiway.loop_radius_m):
                     continue
-                if b - a <= cfg.graph_window:
+                if b - a <= cfg.multiway.graph_window:
                     continue   # already joined
                 edge = self._edge(a, b, poses, distance)
                 if edge is not None:
                     graph.edges.append(edge)
                     self.loop_closures += 1
-        option = reg.GlobalOptimizationOption(max_correspondence_distance=cfg.graph_distance_m or distance,
+        option = reg.GlobalOptimizationOption(max_correspondence_distance=cfg.multiway.graph_distance_m or distance,
                                               edge_prune_threshold=0.25, preference_loop_closure=1.0, reference_node=0)
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
             reg.global_optimization(graph, reg.GlobalOptimizationLevenbergMarquardt(),

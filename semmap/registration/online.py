@@ -32,8 +32,10 @@ import open3d as o3d
 import small_gicp
 
 from semmap.geometry import back_project
-from semmap.registration.base import Registrar, RegistrationConfig, pose_difference
-from semmap.registration.variants import MIN_PLANE_SIGMA_M, MIN_POINTS, without_degenerate
+from semmap.registration.base import Registrar, pose_difference
+from semmap.registration.clouds import MIN_POINTS
+from semmap.registration.settings import RegistrationSettings
+from semmap.registration.variants import MIN_PLANE_SIGMA_M, without_degenerate
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
@@ -102,7 +104,7 @@ class Online(Registrar):
     #: The poses of earlier frames move when a loop closes: the map is fused from ``finish()``'s poses.
     batch = True
 
-    def __init__(self, config: RegistrationConfig):
+    def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         self.online = config.online
         self._models = self._new_models()
@@ -124,14 +126,14 @@ class Online(Registrar):
     def _new_models(self) -> list[small_gicp.GaussianVoxelMap]:
         models = []
         for leaf in self.online.model_leaves:
-            model = small_gicp.GaussianVoxelMap(leaf * self.config.voxel_size)
+            model = small_gicp.GaussianVoxelMap(leaf * self.config.clouds.voxel_size)
             model.set_lru(horizon=self.online.model_horizon, clear_cycle=LRU_CLEAR_CYCLE)
             models.append(model)
         return models
 
     def _observe(self, frame: Frame) -> _Observation:
-        points, _ = back_project(frame, np.eye(4), self.config.max_depth, self.config.stride)
-        cloud = small_gicp.voxelgrid_sampling(points, self.config.voxel_size)
+        points, _ = back_project(frame, np.eye(4), self.config.clouds.max_depth, self.config.clouds.stride)
+        cloud = small_gicp.voxelgrid_sampling(points, self.config.clouds.voxel_size)
         tree = small_gicp.KdTree(cloud)
         small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours)
         return _Observation(cloud, tree)
@@ -144,8 +146,8 @@ class Online(Registrar):
         result = None
         for model, leaf in zip(self._models, self.online.model_leaves):
             result = small_gicp.align(model, self._current.cloud, pose,
-                                      max_correspondence_distance=self.config.icp_distance_voxels * leaf
-                                      * self.config.voxel_size, max_iterations=self.online.iterations)
+                                      max_correspondence_distance=self.config.clouds.distance_voxels * leaf
+                                      * self.config.clouds.voxel_size, max_iterations=self.online.iterations)
             pose = np.asarray(result.T_target_source)
         fitness = result.num_inliers / self._current.size
         rmse = self._rmse(self._current, pose)
@@ -155,17 +157,17 @@ class Online(Registrar):
     def _rmse(self, observation: _Observation, pose: np.ndarray) -> float:
         """Inlier RMSE (metres) of ``observation`` at ``pose`` against the last trusted frame's points."""
         return inlier_rmse(observation, self._last, np.linalg.inv(self._last_pose) @ pose,
-                           self.config.icp_distance_voxels * self.config.voxel_size)
+                           self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
 
     @property
     def fuses_odometry(self) -> bool:
         """Tracking is incremental: each accepted step is fused with the odometry, as in the guarded variants."""
-        return self.config.odometry_sigma_m > 0
+        return self.config.prior.odometry_sigma_m > 0
 
     def _information(self, pose):
         if self._last_information is None:
             return None
-        return without_degenerate(self._last_information, self.config.degeneracy_ratio)
+        return without_degenerate(self._last_information, self.config.prior.degeneracy_ratio)
 
     def _accepted(self, frame, pose, trusted):
         observation = self._current if self._current is not None else self._observe(frame)
@@ -237,17 +239,17 @@ class Online(Registrar):
 
     def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
         """The edge's information as Open3D's multiway registration computes it, from the two clouds."""
-        distance = self.config.icp_distance_voxels * self.config.voxel_size
+        distance = self.config.clouds.distance_voxels * self.config.clouds.voxel_size
         return reg.get_information_matrix_from_point_clouds(source.pcd, target.pcd, distance, transformation)
 
     def _verify_loop(self, target: _Observation, source: _Observation,
                      estimate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         """GICP of ``source`` onto ``target`` from their estimated relative pose; the fit, its fitness and inlier
         RMSE if it passes ``loop_min_fitness``, the guard's ``max_rmse`` and the correction bounds, else None."""
-        online, voxel = self.online, self.config.voxel_size
+        online, voxel = self.online, self.config.clouds.voxel_size
         leaf = self.online.model_leaves[-1] * voxel
         result = small_gicp.align(self._voxel_map(target), source.cloud, estimate,
-                                  max_correspondence_distance=self.config.icp_distance_voxels * leaf,
+                                  max_correspondence_distance=self.config.clouds.distance_voxels * leaf,
                                   max_iterations=LOOP_ITERATIONS)
         transformation = np.asarray(result.T_target_source)
         fitness = result.num_inliers / max(source.size, 1)
@@ -255,14 +257,15 @@ class Online(Registrar):
         if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m
                 or moved_deg > online.loop_max_correction_deg):
             return None
-        rmse = inlier_rmse(source, target, transformation, self.config.icp_distance_voxels * voxel)
-        return None if rmse > self.config.max_rmse else (transformation, fitness, rmse)
+        rmse = inlier_rmse(source, target, transformation, self.config.clouds.distance_voxels * voxel)
+        return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
 
     def _voxel_map(self, observation: _Observation) -> small_gicp.GaussianVoxelMap:
         """The observation's own Gaussian voxel map at the tracking model's finest leaf, built once; the maps of at
         most ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
         if observation.voxel_map is None:
-            observation.voxel_map = small_gicp.GaussianVoxelMap(self.online.model_leaves[-1] * self.config.voxel_size)
+            leaf = self.online.model_leaves[-1] * self.config.clouds.voxel_size
+            observation.voxel_map = small_gicp.GaussianVoxelMap(leaf)
             observation.voxel_map.insert(observation.cloud)
         if observation in self._mapped:
             self._mapped.remove(observation)
@@ -273,7 +276,7 @@ class Online(Registrar):
 
     def _optimise(self) -> None:
         """Optimise the keyframe graph: every keyframe's world pose moves, the tracker's frame does not."""
-        distance = self.config.icp_distance_voxels * self.config.voxel_size
+        distance = self.config.clouds.distance_voxels * self.config.clouds.voxel_size
         option = reg.GlobalOptimizationOption(max_correspondence_distance=distance, edge_prune_threshold=0.25,
                                               preference_loop_closure=1.0, reference_node=0)
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):

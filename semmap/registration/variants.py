@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from collections import deque
@@ -10,115 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
-from scipy.spatial.transform import Rotation
 
 from semmap.errors import InputError
-from semmap.geometry import back_project
-from semmap.registration.base import RegistrationConfig, Registrar, pose_difference
+from semmap.registration.base import Registrar, pose_difference
+from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.settings import CloudsConfig, RegistrationSettings
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
 reg = o3d.pipelines.registration
-#: Fewer points than this in a registration cloud make the step fail (fall back to the prior).
-MIN_POINTS = 300
 #: The point-to-plane residuals' standard deviation is taken as at least this (metres): a near-perfect fit of a
 #: few points must not outweigh the odometry in every direction.
 MIN_PLANE_SIGMA_M = 0.002
-#: RANSAC trials per plane in ``snap_planes`` (Open3D stops earlier once a plane is found with 99.999999 % confidence).
-PLANE_ITERATIONS = 1000
-#: ``level_on_floor`` looks at most this many of a frame's largest planes for its floor.
-PLANE_SEARCH_LIMIT = 4
-
-
-def frame_cloud(frame: Frame, config: RegistrationConfig, voxel: float | None = None,
-                pose: np.ndarray | None = None) -> o3d.geometry.PointCloud:
-    """The frame's points (camera frame unless ``pose`` is given), voxel-down-sampled, with normals."""
-    voxel = voxel or config.voxel_size
-    points, colors = back_project(frame, np.eye(4) if pose is None else pose, config.max_depth, config.stride)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    pcd.colors = o3d.utility.Vector3dVector(colors)
-    pcd = pcd.voxel_down_sample(voxel)
-    if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
-        return pcd
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
-    camera = np.zeros(3) if pose is None else np.asarray(pose, float)[:3, 3]
-    if pose is None:
-        pcd.orient_normals_towards_camera_location(camera)
-    if config.snap_planes:
-        snap_planes(pcd, camera, config.snap_planes, config.snap_plane_distance_m, config.snap_plane_min_share)
-    return pcd
-
-
-def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int, distance: float,
-                min_share: float) -> int:
-    """Snap the ``n_planes`` largest planes of ``pcd`` (in place) onto their RANSAC fit; the number snapped.
-
-    Each plane's inliers (within ``distance``) are projected onto it and take its normal, turned towards
-    ``camera``. A plane is taken only while it holds at least ``min_share`` of the cloud's points. Why: a real
-    Kinect's floor is not flat in its depth (on the TUM cabinet keyframes it departs from its best plane by
-    millimetres to 1.5 cm), and point-to-plane ICP reads in-plane constraints from that which a flat floor
-    does not have. On those keyframes the floor turned every registered step too far about the vertical;
-    snapped, it does not (README, "The real TUM cabinet").
-    """
-    points, normals = np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
-    free = np.arange(len(points))
-    snapped = 0
-    for _ in range(n_planes):
-        if len(free) < MIN_POINTS:
-            break
-        model, inliers = pcd.select_by_index(free).segment_plane(distance, 3, PLANE_ITERATIONS)
-        if len(inliers) < max(MIN_POINTS, min_share * len(points)):
-            break
-        normal, offset = np.asarray(model[:3]), float(model[3])
-        scale = np.linalg.norm(normal)
-        normal, offset = normal / scale, offset / scale
-        if normal @ camera + offset < 0:   # the camera on the side the normal points to
-            normal, offset = -normal, -offset
-        idx = free[np.asarray(inliers)]
-        points[idx] -= (points[idx] @ normal + offset)[:, None] * normal
-        normals[idx] = normal
-        free = np.setdiff1d(free, idx, assume_unique=True)
-        snapped += 1
-    pcd.points, pcd.normals = o3d.utility.Vector3dVector(points), o3d.utility.Vector3dVector(normals)
-    return snapped
-
-
-def level_on_floor(frame: Frame, pose: np.ndarray, config: RegistrationConfig) -> np.ndarray:
-    """``pose`` turned about its camera centre so that the frame's floor is level (world z up); unchanged if none.
-
-    The floor is the largest of the frame's planes (RANSAC on its registration cloud, up to
-    ``PLANE_SEARCH_LIMIT`` planes, each holding ``snap_plane_min_share`` of the points) whose normal is within
-    ``level_max_tilt_deg`` of vertical at ``pose`` and which lies below the camera. The turn is the smallest
-    rotation taking its normal to +z, so it changes roll and pitch only: the start's position and heading stay.
-    """
-    pcd = frame_cloud(frame, dataclasses.replace(config, snap_planes=0), pose=pose)
-    camera = np.asarray(pose, float)[:3, 3]
-    enough = max(MIN_POINTS, config.snap_plane_min_share * len(pcd.points))
-    free = np.arange(len(pcd.points))
-    for _ in range(PLANE_SEARCH_LIMIT):
-        if len(free) < enough:
-            break
-        model, inliers = pcd.select_by_index(free).segment_plane(config.snap_plane_distance_m, 3, PLANE_ITERATIONS)
-        if len(inliers) < enough:
-            break
-        scale = np.linalg.norm(model[:3])
-        normal, offset = np.asarray(model[:3]) / scale, model[3] / scale
-        if normal[2] < 0:
-            normal, offset = -normal, -offset
-        tilt = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
-        if tilt <= config.level_max_tilt_deg and normal @ camera + offset > 0:   # horizontal, camera above it
-            axis = np.cross(normal, [0.0, 0.0, 1.0])   # |axis| = sin(tilt): the smallest turn of normal onto +z
-            levelled = np.asarray(pose, float).copy()
-            if np.linalg.norm(axis) > 0:
-                turn = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(tilt)).as_matrix()
-                levelled[:3, :3] = turn @ levelled[:3, :3]
-            log.info("frame %d: initial pose levelled on its floor (%.2f deg of tilt, %d points)", frame.index, tilt,
-                     len(inliers))
-            return levelled
-        free = np.setdiff1d(free, free[np.asarray(inliers)], assume_unique=True)
-    log.warning("frame %d: no floor within %.0f deg of level below the camera; the initial pose is kept as given",
-                frame.index, config.level_max_tilt_deg)
-    return np.asarray(pose, float)
 
 
 def fpfh(pcd: o3d.geometry.PointCloud, voxel: float) -> reg.Feature:
@@ -140,22 +42,23 @@ def fgr(source, target, voxel: float, distance_voxels: float) -> np.ndarray | No
     return np.asarray(result.transformation)
 
 
-def icp(source, target, init: np.ndarray, config: RegistrationConfig) -> reg.RegistrationResult | None:
+def icp(source, target, init: np.ndarray, config: RegistrationSettings) -> reg.RegistrationResult | None:
     """Coarse-to-fine point-to-plane or coloured ICP of ``source`` onto ``target`` from ``init``.
 
-    None when the clouds share no correspondences at some scale (Open3D raises then). The scales (``icp_scales`` x voxel size) follow Open3D's multi-scale ICP: a coarse pass with a wide
-    correspondence distance pulls in priors that are tens of centimetres off, the finest pass is precise.
+    None when the clouds share no correspondences at some scale (Open3D raises then). The scales (``icp.scales`` x
+    voxel size) follow Open3D's multi-scale ICP: a coarse pass with a wide correspondence distance pulls in priors
+    that are tens of centimetres off, the finest pass is precise.
     """
     pose = np.asarray(init, float)
     result = None
-    for scale in config.icp_scales:
-        voxel = scale * config.voxel_size
+    for scale in config.icp.scales:
+        voxel = scale * config.clouds.voxel_size
         src, tgt = (source, target) if scale == 1 else (_coarse(source, voxel), _coarse(target, voxel))
-        distance = config.icp_distance_voxels * voxel
-        criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations)
+        distance = config.clouds.distance_voxels * voxel
+        criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp.iterations)
         kernel = reg.TukeyLoss(k=voxel)   # robust to Kinect noise and to newly seen surfaces
         try:
-            if config.icp_method == "colored":
+            if config.icp.method == "colored":
                 result = reg.registration_colored_icp(src, tgt, distance, pose,
                                                       reg.TransformationEstimationForColoredICP(kernel=kernel),
                                                       criteria)
@@ -174,13 +77,13 @@ def _coarse(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointClo
     return down
 
 
-def evaluate(source, target, pose: np.ndarray, config: RegistrationConfig) -> tuple[float, float]:
+def evaluate(source, target, pose: np.ndarray, clouds: CloudsConfig) -> tuple[float, float]:
     """Fitness and inlier RMSE of ``pose`` at the ICP correspondence distance (comparable across methods)."""
-    result = reg.evaluate_registration(source, target, config.icp_distance_voxels * config.voxel_size, pose)
+    result = reg.evaluate_registration(source, target, clouds.distance_voxels * clouds.voxel_size, pose)
     return result.fitness, result.inlier_rmse
 
 
-def point_to_plane_information(source, target, pose: np.ndarray, config: RegistrationConfig) -> np.ndarray | None:
+def point_to_plane_information(source, target, pose: np.ndarray, clouds: CloudsConfig) -> np.ndarray | None:
     """The 6x6 information (rotation, then translation; camera frame of ``pose``) of ``source`` registered onto ``target``.
 
     Each correspondence at the ICP distance constrains only the motion along the target's normal there, weighted
@@ -191,7 +94,7 @@ def point_to_plane_information(source, target, pose: np.ndarray, config: Registr
     thousand noisy points outweigh one odometry step there: the ICP variants pass it through
     ``without_degenerate``. None with too few correspondences.
     """
-    result = reg.evaluate_registration(source, target, config.icp_distance_voxels * config.voxel_size, pose)
+    result = reg.evaluate_registration(source, target, clouds.distance_voxels * clouds.voxel_size, pose)
     pairs = np.asarray(result.correspondence_set)
     if len(pairs) < MIN_POINTS or not target.has_normals():
         return None
@@ -235,11 +138,13 @@ class Replay(Registrar):
     detectors and mappings can be compared on the same estimated poses without registering again.
     """
 
-    def __init__(self, config: RegistrationConfig):
+    estimator = False
+
+    def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         from semmap.io.tum import read_tum_trajectory
 
-        self._path = Path(config.trajectory)
+        self._path = Path(config.replay.trajectory)
         self._trajectory = read_tum_trajectory(self._path)
         if not len(self._trajectory.timestamps):
             raise InputError("holds no poses", path=self._path)
@@ -249,8 +154,8 @@ class Replay(Registrar):
         i = int(np.clip(np.searchsorted(stamps, frame.timestamp), 1, len(stamps) - 1)) if len(stamps) > 1 else 0
         if len(stamps) > 1 and abs(stamps[i - 1] - frame.timestamp) < abs(stamps[i] - frame.timestamp):
             i -= 1
-        if abs(stamps[i] - frame.timestamp) > self.config.replay_max_dt_s:
-            raise InputError(f"no pose within {self.config.replay_max_dt_s} s of frame {frame.index}'s timestamp "
+        if abs(stamps[i] - frame.timestamp) > self.config.replay.max_dt_s:
+            raise InputError(f"no pose within {self.config.replay.max_dt_s} s of frame {frame.index}'s timestamp "
                              f"{float(frame.timestamp)!r} (nearest {float(stamps[i])!r})", field="timestamp",
                              path=self._path)
         return self._record(frame, self._trajectory.poses[i], 1.0, 0.0, True, None, time.perf_counter())
@@ -268,11 +173,11 @@ class DeadReckoning(Registrar):
 
 
 class LocalMapRegistrar(Registrar):
-    """Registers each frame against a local map: the last ``local_map_frames`` frames' clouds, in the world."""
+    """Registers each frame against a local map: the last ``clouds.local_map_frames`` frames' clouds, in the world."""
 
-    def __init__(self, config: RegistrationConfig):
+    def __init__(self, config: RegistrationSettings):
         super().__init__(config)
-        self._recent: deque[o3d.geometry.PointCloud] = deque(maxlen=config.local_map_frames)
+        self._recent: deque[o3d.geometry.PointCloud] = deque(maxlen=config.clouds.local_map_frames)
         self._source: o3d.geometry.PointCloud | None = None
         self._target: o3d.geometry.PointCloud | None = None
 
@@ -280,12 +185,13 @@ class LocalMapRegistrar(Registrar):
         merged = o3d.geometry.PointCloud()
         for pcd in self._recent:
             merged += pcd
-        merged = merged.voxel_down_sample(self.config.voxel_size)
-        merged.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * self.config.voxel_size, max_nn=30))
+        voxel = self.config.clouds.voxel_size
+        merged = merged.voxel_down_sample(voxel)
+        merged.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
         return merged
 
     def _register(self, frame, prior):
-        self._source = frame_cloud(frame, self.config)
+        self._source = frame_cloud(frame, self.config.clouds)
         target = self._local_map()
         if len(self._source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
             return None
@@ -293,8 +199,8 @@ class LocalMapRegistrar(Registrar):
         return self._solve(self._source, target, prior)
 
     def _information(self, pose):
-        information = point_to_plane_information(self._source, self._target, pose, self.config)
-        return None if information is None else without_degenerate(information, self.config.degeneracy_ratio)
+        information = point_to_plane_information(self._source, self._target, pose, self.config.clouds)
+        return None if information is None else without_degenerate(information, self.config.prior.degeneracy_ratio)
 
     def _solve(self, source, target, prior):
         raise NotImplementedError
@@ -302,15 +208,15 @@ class LocalMapRegistrar(Registrar):
     def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray):
         """ICP from each start, and with ``icp_from_previous`` from the previous pose too; the best (``best_fit``)."""
         bounds = None
-        if self.config.icp_from_previous:
-            bounds = (self.config.max_jump_m, self.config.max_jump_deg)
+        if self.config.icp.from_previous:
+            bounds = (self.config.guard.max_jump_m, self.config.guard.max_jump_deg)
             if not any(np.allclose(init, self.poses[-1]) for init in inits):
                 inits = [*inits, self.poses[-1]]
         return best_fit((icp(source, target, init, self.config) for init in inits), prior, bounds)
 
     def _accepted(self, frame, pose, trusted):
         if trusted:
-            source = self._source if self._source is not None else frame_cloud(frame, self.config)
+            source = self._source if self._source is not None else frame_cloud(frame, self.config.clouds)
             self._recent.append(o3d.geometry.PointCloud(source).transform(pose))
         self._source = None
 
@@ -344,8 +250,8 @@ class Fgr(LocalMapRegistrar):
     """FGR against the local map; the prior is only the guard's reference."""
 
     def _solve(self, source, target, prior):
-        pose = fgr(source, target, self.config.voxel_size, self.config.fgr_distance_voxels)
-        return None if pose is None else (pose, *evaluate(source, target, pose, self.config))
+        pose = fgr(source, target, self.config.clouds.voxel_size, self.config.fgr.distance_voxels)
+        return None if pose is None else (pose, *evaluate(source, target, pose, self.config.clouds))
 
 
 class FgrIcp(LocalMapRegistrar):
@@ -357,13 +263,13 @@ class FgrIcp(LocalMapRegistrar):
     """
 
     def _solve(self, source, target, prior):
-        coarse = fgr(source, target, self.config.voxel_size, self.config.fgr_distance_voxels)
+        coarse = fgr(source, target, self.config.clouds.voxel_size, self.config.fgr.distance_voxels)
         inits = []
         if coarse is not None:
             jump_m, jump_deg = pose_difference(prior, coarse)
-            if jump_m <= self.config.max_jump_m and jump_deg <= self.config.max_jump_deg:
+            if jump_m <= self.config.guard.max_jump_m and jump_deg <= self.config.guard.max_jump_deg:
                 inits.append(coarse)
-        if not inits or self.config.fgr_icp_init == "best":
+        if not inits or self.config.fgr.icp_init == "best":
             inits.append(prior)
         result = self._best_icp(source, target, inits, prior)
         if result is None:
@@ -376,14 +282,14 @@ class FgrSeed(Registrar):
 
     guarded = False
 
-    def __init__(self, config: RegistrationConfig):
+    def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         self._map = o3d.geometry.PointCloud()
         self._source: o3d.geometry.PointCloud | None = None
 
     def _register(self, frame, prior):
-        voxel = self.config.fgr_seed_voxel_size
-        full = frame_cloud(frame, self.config, voxel=self.config.voxel_size / 2)
+        voxel = self.config.fgr.seed_voxel_size
+        full = frame_cloud(frame, self.config.clouds, voxel=self.config.clouds.voxel_size / 2)
         self._source = full
         source = full.voxel_down_sample(voxel)
         target = self._map.voxel_down_sample(voxel)
@@ -391,12 +297,12 @@ class FgrSeed(Registrar):
             pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
         if len(source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
             return None
-        pose = fgr(source, target, voxel, self.config.fgr_distance_voxels)
-        return None if pose is None else (pose, *evaluate(source, target, pose, self.config))
+        pose = fgr(source, target, voxel, self.config.fgr.distance_voxels)
+        return None if pose is None else (pose, *evaluate(source, target, pose, self.config.clouds))
 
     def _accepted(self, frame, pose, trusted):   # unguarded: every frame is trusted
-        full = self._source if self._source is not None else frame_cloud(frame, self.config,
-                                                                          voxel=self.config.voxel_size / 2)
+        full = self._source if self._source is not None else frame_cloud(frame, self.config.clouds,
+                                                                          voxel=self.config.clouds.voxel_size / 2)
         self._map += o3d.geometry.PointCloud(full).transform(pose)   # the map grows with every frame
         self._source = None
 
@@ -407,7 +313,7 @@ class RgbdOdometry(Registrar):
     Its fitness and RMSE for the guard are measured geometrically against the previous frame's cloud.
     """
 
-    def __init__(self, config: RegistrationConfig):
+    def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         self._previous: tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud] | None = None
         self._previous_pose = np.eye(4)
@@ -417,8 +323,8 @@ class RgbdOdometry(Registrar):
     def _observe(self, frame: Frame) -> tuple[o3d.geometry.RGBDImage, o3d.geometry.PointCloud]:
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
             o3d.geometry.Image(np.ascontiguousarray(frame.rgb)), o3d.geometry.Image(frame.depth),
-            depth_scale=1.0, depth_trunc=self.config.max_depth, convert_rgb_to_intensity=True)
-        return rgbd, frame_cloud(frame, self.config)
+            depth_scale=1.0, depth_trunc=self.config.clouds.max_depth, convert_rgb_to_intensity=True)
+        return rgbd, frame_cloud(frame, self.config.clouds)
 
     def _register(self, frame, prior):
         self._current = self._observe(frame)
@@ -427,7 +333,7 @@ class RgbdOdometry(Registrar):
         k = frame.intrinsics
         intrinsic = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
         last = self._previous_pose
-        option = o3d.pipelines.odometry.OdometryOption(depth_max=self.config.max_depth)
+        option = o3d.pipelines.odometry.OdometryOption(depth_max=self.config.clouds.max_depth)
         # the result maps the new frame's points into the previous frame: T_previous_new
         ok, delta, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
             self._current[0], self._previous[0], intrinsic, np.linalg.inv(last) @ prior,
@@ -436,7 +342,7 @@ class RgbdOdometry(Registrar):
             return None
         pose = last @ np.asarray(delta)
         self._target = o3d.geometry.PointCloud(self._previous[1]).transform(last)
-        return (pose, *evaluate(self._current[1], self._target, pose, self.config))
+        return (pose, *evaluate(self._current[1], self._target, pose, self.config.clouds))
 
     def _information(self, pose):
         """The geometric information as computed: the photometric term also constrains what geometry leaves free.
@@ -445,7 +351,7 @@ class RgbdOdometry(Registrar):
         measured (RPE translation 0.5-1.6 mm -> 1.8-2.8 mm on miniroom:1-5; README), as the odometry then decided the
         motions that the images' texture had fixed.
         """
-        return point_to_plane_information(self._current[1], self._target, pose, self.config)
+        return point_to_plane_information(self._current[1], self._target, pose, self.config.clouds)
 
     def _accepted(self, frame, pose, trusted):
         """The next frame registers against this one, unless its pose is a guess: then the last trusted one."""
