@@ -43,7 +43,7 @@ def compose_config(config_name: str, overrides: list[str], schema: type[T]) -> T
     except MissingConfigException as err:
         raise _unknown_option(overrides, err) from None
     except HydraException as err:
-        raise InputError(str(err).splitlines()[0], field="overrides") from None
+        raise InputError(_composition_error(err), field="overrides") from None
     return to_schema(cfg, schema, what=config_name)
 
 
@@ -57,6 +57,8 @@ def to_schema(cfg: Any, schema: type[T], what: str = "config") -> T:
     except OmegaConfBaseException as err:
         key = getattr(err, "full_key", None) or ""
         raise InputError(str(err).splitlines()[0], field=key or what) from None
+    except InputError:
+        raise   # it names its own field
     except ValueError as err:
         raise InputError(str(err), field=what) from None
 
@@ -80,6 +82,21 @@ def _writable(node: Any) -> None:
         child = node._get_node(key)
         if OmegaConf.is_config(child):
             _writable(child)
+
+
+def _composition_error(err: HydraException) -> str:
+    """What went wrong composing: Hydra's first line, the reason (an unknown key, a wrong type) and, for a key that
+    its schema has moved (the schema's ``MOVED_KEYS``, old key -> new, relative to the schema), where it is now."""
+    message = str(err).splitlines()[0]
+    cause = err.__cause__
+    if not isinstance(cause, OmegaConfBaseException):
+        return message
+    message = f"{message.rstrip('.')}: {str(cause).splitlines()[0]}"
+    key, full_key = getattr(cause, "key", None), getattr(cause, "full_key", None) or ""
+    moved = getattr(getattr(cause, "object_type", None), "MOVED_KEYS", {})
+    if isinstance(key, str) and key in moved and full_key.endswith(key):
+        message += f"; it is {full_key[:len(full_key) - len(key)]}{moved[key]} now"
+    return message
 
 
 def _unknown_option(overrides: list[str], err: Exception) -> InputError:

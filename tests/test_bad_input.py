@@ -341,3 +341,37 @@ def test_override_naming_an_unknown_variant_lists_the_options():
     assert {"icp", "gt", "multiway"} <= set(options)
     assert err.value.field == "override registration=magic"
     assert str(err.value) == f"override registration=magic: unknown option 'magic'; options: {', '.join(options)}"
+
+
+@pytest.mark.parametrize("override, moved", [
+    ("registration.voxel_size=0.05", "registration.clouds.voxel_size"),
+    ("registration.icp_distance_voxels=2", "registration.clouds.distance_voxels"),
+    ("registration.prior=constant_velocity", "registration.prior.kind"),
+    ("registration.anchor=fixed", "registration.anchor.kind"),
+    ("registration.trajectory=run/trajectory_est.txt", "registration.replay.trajectory"),
+])
+def test_a_registration_key_of_before_its_parts_names_the_key_and_where_it_is_now(override, moved):
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+
+    key = override.partition("=")[0]
+    with pytest.raises(InputError) as err:
+        compose_config("config", [override], PipelineConfig)
+    assert err.value.field == "overrides"
+    assert key in str(err.value) and str(err.value).endswith(f"; it is {moved} now")
+
+
+def test_an_unknown_registration_key_names_its_part_and_an_unknown_method_lists_the_known_ones():
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+    from semmap.registration import METHODS
+
+    with pytest.raises(InputError) as err:
+        compose_config("config", ["registration.clouds.voxel=0.05"], PipelineConfig)
+    assert str(err.value) == ("overrides: Could not override 'registration.clouds.voxel': Key 'voxel' not in "
+                              "'CloudsConfig'")
+    with pytest.raises(InputError) as err:
+        compose_config("config", ["registration.method=magic"], PipelineConfig)
+    assert str(err.value) == f"registration.method: unknown method 'magic'; known: {', '.join(METHODS)}"
+    with pytest.raises(InputError, match=r"^config: registration.clouds.snap_planes must be >= 0"):
+        compose_config("config", ["registration.clouds.snap_planes=-1"], PipelineConfig)

@@ -9,6 +9,7 @@ imports it, so ``semmap.registration``'s modules import one another without a cy
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from semmap.errors import InputError
 from semmap.registration.base import Registrar
@@ -42,6 +43,28 @@ class RegistrationConfig(RegistrationSettings):
 
     #: One of ``METHODS``.
     method: str = "fgr_icp"
+    #: The flat keys of before the parts, each where it is now (``semmap.config`` names it in the error).
+    MOVED_KEYS: ClassVar[dict[str, str]] = {
+        "voxel_size": "clouds.voxel_size", "max_depth": "clouds.max_depth", "stride": "clouds.stride",
+        "icp_distance_voxels": "clouds.distance_voxels", "local_map_frames": "clouds.local_map_frames",
+        "snap_planes": "clouds.snap_planes", "snap_plane_distance_m": "clouds.snap_plane_distance_m",
+        "snap_plane_min_share": "clouds.snap_plane_min_share",
+        "min_fitness": "guard.min_fitness", "max_rmse": "guard.max_rmse", "max_jump_m": "guard.max_jump_m",
+        "max_jump_deg": "guard.max_jump_deg", "max_jump_odometry_m": "guard.max_jump_odometry_m",
+        "max_jump_odometry_deg": "guard.max_jump_odometry_deg", "jump_m": "guard.jump_m", "jump_deg": "guard.jump_deg",
+        "prior": "prior.kind", "odometry_sigma_m": "prior.odometry_sigma_m",
+        "odometry_sigma_deg": "prior.odometry_sigma_deg", "degeneracy_ratio": "prior.degeneracy_ratio",
+        "anchor": "anchor.kind", "level_initial_pose": "anchor.level_initial_pose",
+        "level_max_tilt_deg": "anchor.level_max_tilt_deg",
+        "icp_method": "icp.method", "icp_iterations": "icp.iterations", "icp_scales": "icp.scales",
+        "icp_from_previous": "icp.from_previous",
+        "fgr_distance_voxels": "fgr.distance_voxels", "fgr_icp_init": "fgr.icp_init",
+        "fgr_seed_voxel_size": "fgr.seed_voxel_size",
+        "keyframe_every": "multiway.keyframe_every", "loop_min_gap": "multiway.loop_min_gap",
+        "loop_radius_m": "multiway.loop_radius_m", "graph_window": "multiway.graph_window",
+        "graph_distance_m": "multiway.graph_distance_m", "loop_min_fitness": "multiway.loop_min_fitness",
+        "trajectory": "replay.trajectory", "replay_max_dt_s": "replay.max_dt_s",
+    }
 
     def __post_init__(self) -> None:
         if self.method not in REGISTRY:
