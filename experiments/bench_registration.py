@@ -110,7 +110,7 @@ def ceiling_row(frames, config: RegistrationConfig) -> dict:
 def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     """The tracking backends side by side on the same frames, each from the odometry prior, nothing fused.
 
-    Each frame's cloud (``voxel_size``, ``stride``, ``max_depth`` as configured) is prepared by the backend's own
+    Each frame's cloud (``clouds.voxel_size``, ``stride``, ``max_depth`` as configured) is prepared by the backend's own
     functions and registered from the odometry prior: small_gicp's VGICP against its incremental Gaussian voxel
     map (the ``online`` tracker's model, leaf as ``registration.online.model_leaves[-1]``) and its GICP frame to
     frame; Open3D's tensor point-to-plane ICP and its legacy point-to-plane ICP, frame to frame. No guard, no

@@ -2,10 +2,10 @@
 
 This is Open3D's multiway registration (its reconstruction system's "refine" stage) on semmap's frames:
 every frame is a node; consecutive frames are joined by odometry edges (the streaming ICP's steps, and, with
-an odometry prior, the wheel odometry's motions weighted by ``odometry_sigma_m``/``odometry_sigma_deg``);
-with ``graph_window`` above 1 each frame is also joined to the next few by uncertain ICP edges, so that one bad
+an odometry prior, the wheel odometry's motions weighted by ``prior.odometry_sigma_m``/``_deg``);
+with ``multiway.graph_window`` above 1 each frame is also joined to the next few by uncertain ICP edges, so that one bad
 step is outvoted by the registrations that span it; keyframes that come back to a place seen at least
-``loop_min_gap`` frames earlier get an uncertain loop-closure edge from ICP; Levenberg-Marquardt optimisation
+``multiway.loop_min_gap`` frames earlier get an uncertain loop-closure edge from ICP; Levenberg-Marquardt optimisation
 with the first node fixed keeps the map anchored in the world frame.
 """
 

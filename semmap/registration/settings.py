@@ -42,7 +42,8 @@ class CloudsConfig:
     #: against. Shared by the ICP and FGR families.
     local_map_frames: int = 8
     #: Snap this many of each frame's largest planes (RANSAC, Open3D) onto their fit in its registration cloud:
-    #: points projected, normals the plane's (``clouds.snap_planes``). 0 leaves the cloud as measured.
+    #: points projected, normals the plane's (``semmap.registration.clouds.snap_planes``). 0 leaves the cloud as
+    #: measured.
     snap_planes: int = 0
     #: A point within this of a plane is snapped onto it (metres); also the floor fit's distance of
     #: ``anchor.level_initial_pose`` ...

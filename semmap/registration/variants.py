@@ -206,7 +206,7 @@ class LocalMapRegistrar(Registrar):
         raise NotImplementedError
 
     def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray):
-        """ICP from each start, and with ``icp_from_previous`` from the previous pose too; the best (``best_fit``)."""
+        """ICP from each start, and with ``icp.from_previous`` from the previous pose too; the best (``best_fit``)."""
         bounds = None
         if self.config.icp.from_previous:
             bounds = (self.config.guard.max_jump_m, self.config.guard.max_jump_deg)
@@ -239,7 +239,7 @@ def best_fit(results, prior: np.ndarray | None = None, bounds: tuple[float, floa
 
 
 class Icp(LocalMapRegistrar):
-    """ICP against the local map from the motion prior (and, with ``icp_from_previous``, from the previous pose)."""
+    """ICP against the local map from the motion prior (and, with ``icp.from_previous``, from the previous pose)."""
 
     def _solve(self, source, target, prior):
         result = self._best_icp(source, target, [prior], prior)
@@ -257,8 +257,8 @@ class Fgr(LocalMapRegistrar):
 class FgrIcp(LocalMapRegistrar):
     """FGR, then ICP refinement from FGR's result (when it lands near the prior) and from the prior.
 
-    ``fgr_icp_init=best`` (the default) keeps the better-fitting of the two; ``fgr`` starts from the prior only
-    when FGR's result is unusable. ``icp_from_previous`` adds a start at the previous pose and prefers the results
+    ``fgr.icp_init=best`` (the default) keeps the better-fitting of the two; ``fgr`` starts from the prior only
+    when FGR's result is unusable. ``icp.from_previous`` adds a start at the previous pose and prefers the results
     inside the guard's jump bounds.
     """
 
