@@ -34,7 +34,7 @@ from hydra.experimental.callback import Callback  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from semmap.config import config_dir, to_schema  # noqa: E402
+from semmap.config import config_dir, moved_overrides, to_schema  # noqa: E402
 from semmap.detection import model_files  # noqa: E402
 from semmap.errors import InputError  # noqa: E402
 from semmap.io.files import atomic_write_text, remove_partials  # noqa: E402
@@ -207,7 +207,11 @@ def launch(overrides: list[str], out_dir: str | Path, multirun: bool = False, ch
 
 
 def main(argv: list[str]) -> int:
-    """Run ``semmap run ARGS`` (Hydra overrides and flags)."""
+    """Run ``semmap run ARGS`` (Hydra overrides and flags); a key that has moved is an error saying where to."""
+    moved = moved_overrides([a for a in argv if not a.startswith("-")], PipelineConfig)
+    if moved:
+        sys.stderr.write(f"semmap run: error: {'; '.join(moved)}\n")
+        return 2
     sys.argv = ["semmap run", *argv]
     _main()
     return 0

@@ -8,6 +8,8 @@ for an unknown option, the options there are.
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -82,6 +84,36 @@ def _writable(node: Any) -> None:
         child = node._get_node(key)
         if OmegaConf.is_config(child):
             _writable(child)
+
+
+def moved_key(key: str, schema: type) -> str | None:
+    """Where a dotted ``key`` of ``schema`` is now if a dataclass on its way lists it in its ``MOVED_KEYS`` (old
+    key -> new, relative to that dataclass), else None: ``registration.voxel_size`` of ``PipelineConfig`` is
+    ``registration.clouds.voxel_size``."""
+    node: Any = schema
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        if not dataclasses.is_dataclass(node):
+            return None
+        moved = getattr(node, "MOVED_KEYS", {})
+        fields = {f.name for f in dataclasses.fields(node)}
+        if part in moved and (part not in fields or i == len(parts) - 1):   # ``prior`` was a key, is a part now
+            return ".".join([*parts[:i], moved[part], *parts[i + 1:]])
+        if part not in fields:
+            return None
+        node = typing.get_type_hints(node).get(part)
+    return None
+
+
+def moved_overrides(overrides: list[str], schema: type) -> list[str]:
+    """For each override (``key=value``, ``+key=value``, sweeps alike) of a key that has moved: where it is now."""
+    found = []
+    for override in overrides:
+        key = override.lstrip("+~").partition("=")[0]
+        new = moved_key(key, schema) if "=" in override else None
+        if new is not None:
+            found.append(f"{key} is {new} now")
+    return found
 
 
 def _composition_error(err: HydraException) -> str:

@@ -375,3 +375,21 @@ def test_an_unknown_registration_key_names_its_part_and_an_unknown_method_lists_
     assert str(err.value) == f"registration.method: unknown method 'magic'; known: {', '.join(METHODS)}"
     with pytest.raises(InputError, match=r"^config: registration.clouds.snap_planes must be >= 0"):
         compose_config("config", ["registration.clouds.snap_planes=-1"], PipelineConfig)
+
+
+def test_semmap_run_with_a_moved_registration_key_says_where_it_is_now_before_hydra_runs():
+    import subprocess
+    import sys
+
+    from semmap.config import moved_key
+    from semmap.pipeline import PipelineConfig
+
+    assert moved_key("registration.prior", PipelineConfig) == "registration.prior.kind"
+    assert moved_key("registration.prior.kind", PipelineConfig) is None   # the new key
+    assert moved_key("registration.online.model_horizon", PipelineConfig) is None
+    assert moved_key("mapping.voxel_size", PipelineConfig) is None
+    proc = subprocess.run([sys.executable, "-m", "semmap.cli", "run", "-m", "registration.voxel_size=0.02,0.05",
+                           "registration.icp.method=colored", "progress=false"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "semmap run: error: registration.voxel_size is registration.clouds.voxel_size now"
