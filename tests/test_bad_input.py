@@ -341,3 +341,55 @@ def test_override_naming_an_unknown_variant_lists_the_options():
     assert {"icp", "gt", "multiway"} <= set(options)
     assert err.value.field == "override registration=magic"
     assert str(err.value) == f"override registration=magic: unknown option 'magic'; options: {', '.join(options)}"
+
+
+@pytest.mark.parametrize("override, moved", [
+    ("registration.voxel_size=0.05", "registration.clouds.voxel_size"),
+    ("registration.icp_distance_voxels=2", "registration.clouds.distance_voxels"),
+    ("registration.prior=constant_velocity", "registration.prior.kind"),
+    ("registration.anchor=fixed", "registration.anchor.kind"),
+    ("registration.trajectory=run/trajectory_est.txt", "registration.replay.trajectory"),
+])
+def test_a_registration_key_of_before_its_parts_names_the_key_and_where_it_is_now(override, moved):
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+
+    key = override.partition("=")[0]
+    with pytest.raises(InputError) as err:
+        compose_config("config", [override], PipelineConfig)
+    assert err.value.field == "overrides"
+    assert key in str(err.value) and str(err.value).endswith(f"; it is {moved} now")
+
+
+def test_an_unknown_registration_key_names_its_part_and_an_unknown_method_lists_the_known_ones():
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+    from semmap.registration import METHODS
+
+    with pytest.raises(InputError) as err:
+        compose_config("config", ["registration.clouds.voxel=0.05"], PipelineConfig)
+    assert str(err.value) == ("overrides: Could not override 'registration.clouds.voxel': Key 'voxel' not in "
+                              "'CloudsConfig'")
+    with pytest.raises(InputError) as err:
+        compose_config("config", ["registration.method=magic"], PipelineConfig)
+    assert str(err.value) == f"registration.method: unknown method 'magic'; known: {', '.join(METHODS)}"
+    with pytest.raises(InputError, match=r"^config: registration.clouds.snap_planes must be >= 0"):
+        compose_config("config", ["registration.clouds.snap_planes=-1"], PipelineConfig)
+
+
+def test_semmap_run_with_a_moved_registration_key_says_where_it_is_now_before_hydra_runs():
+    import subprocess
+    import sys
+
+    from semmap.config import moved_key
+    from semmap.pipeline import PipelineConfig
+
+    assert moved_key("registration.prior", PipelineConfig) == "registration.prior.kind"
+    assert moved_key("registration.prior.kind", PipelineConfig) is None   # the new key
+    assert moved_key("registration.online.model_horizon", PipelineConfig) is None
+    assert moved_key("mapping.voxel_size", PipelineConfig) is None
+    proc = subprocess.run([sys.executable, "-m", "semmap.cli", "run", "-m", "registration.voxel_size=0.02,0.05",
+                           "registration.icp.method=colored", "progress=false"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "semmap run: error: registration.voxel_size is registration.clouds.voxel_size now"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semmap.registration import RegistrationConfig, make_registrar
+from semmap.registration import PriorConfig, RegistrationConfig, make_registrar
 from semmap.registration.odometry import OdometryCalibration, heading_difference, turn_about_vertical
 from semmap.types import Frame, Intrinsics
 
@@ -97,7 +97,7 @@ def test_a_registrar_with_calibration_falls_back_to_the_corrected_odometry_and_w
     for last, prior in zip(truth[:-1], priors):
         odometry.append(odometry[-1] @ np.linalg.inv(last) @ prior)
     frames = blind_frames(truth, odometry)
-    calibrated = make_registrar(RegistrationConfig(method="icp", odometry_calibration=True))
+    calibrated = make_registrar(RegistrationConfig(method="icp", prior=PriorConfig(odometry_calibration=True)))
     raw = make_registrar(RegistrationConfig(method="icp"))
     for last, prior, registered in zip(truth[:-1], priors, truth[1:]):   # as if registered earlier
         calibrated._calibration.observe(last, prior, registered)
