@@ -4,11 +4,11 @@
 For the twin (active path, Kinect-like noise on, 640x480) the frames are rendered once and every variant runs
 on the same frames: ATE (anchored and aligned), RPE, guard failures, frames/s, and the time per frame over
 frames 270-300 divided by that over frames 30-60 (cost flat = about 1). Then the 58 real TUM fr3/cabinet
-keyframes. Each twin also gets a ceiling row: the true motion at every step except those into or out of a frame
-without depth to register, which take the odometry's (``incremental_ceiling``), the best any incremental
-variant can do without relocalising. Each scene's registration settings are composed as
-``semmap run scene=... registration=METHOD`` composes them. Targets from the issue are printed beside the
-measured values.
+keyframes, each method under the ``sparse_keyframes`` preset (``--tum-presets``). Each twin also gets a ceiling
+row: the true motion at every step except those into or out of a frame without depth to register, which take
+the odometry's (``incremental_ceiling``), the best any incremental variant can do without relocalising. Each
+row's registration settings are composed as ``semmap run scene=... registration=METHOD`` composes them
+(``--ablate`` adds rows under other settings). The targets are printed beside the measured values.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -241,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
                              "'registration.clouds.max_depth=3.0'")
     parser.add_argument("--backends", nargs="*", default=["miniroom_1"],
                         help="twins on which the tracking backends also run side by side (about 3 minutes a twin)")
+    parser.add_argument("--tum-presets", nargs="+", default=["sparse_keyframes"], metavar="PRESET",
+                        help="TUM cabinet: each method under these registration presets (conf/registration/; '' for "
+                             "the method's own settings)")
     parser.add_argument("--csv", help="also write the table to this CSV file")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -272,10 +275,15 @@ def main(argv: list[str] | None = None) -> int:
         for method in args.methods:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
-            config = registration_config("tum_fr3_cabinet", method, args.overrides)
-            for seed in seeds_of(config, args.seeds):
-                log.info("TUM fr3/cabinet: %s (seed %d)", method, seed)
-                rows.append({"scene": "TUM fr3/cabinet", **evaluate(config, tum_frames, False, seed)})
+            for preset in args.tum_presets:
+                overrides = ([f"registration={preset}", f"registration.method={method}"] if preset
+                             else [f"registration={method}"])
+                config = compose_config("config", ["scene=tum_fr3_cabinet", *overrides, *args.overrides],
+                                        PipelineConfig).registration
+                for seed in seeds_of(config, args.seeds):
+                    log.info("TUM fr3/cabinet: %s %s(seed %d)", method, preset and preset + " ", seed)
+                    rows.append({"scene": "TUM fr3/cabinet", "settings": preset or "as configured",
+                                 **evaluate(config, tum_frames, False, seed)})
     table = with_reference_ratio(pd.DataFrame(rows)) if rows else pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(args.twins) > 1 and len(twins):

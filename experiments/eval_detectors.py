@@ -1,8 +1,9 @@
-"""Every detector on the twins, scored by OMQ, with the targets of issue 5 beside the measured numbers.
+"""Every detector on the twins, scored by OMQ, with the targets beside the measured numbers.
 
-    python experiments/eval_detectors.py                           # 10 twins x 6 detectors x {gt, fgr_icp}
+    python experiments/eval_detectors.py                           # 10 twins x 6 detectors x {gt, online}
     python experiments/eval_detectors.py --scenes miniroom_1 --registrations gt --max-frames 100
-    python experiments/eval_detectors.py --detectors bev --registrations fgr_icp --trajectories OLD --out NEW
+    python experiments/eval_detectors.py --registrations gt fgr_icp  # the report's registration instead
+    python experiments/eval_detectors.py --detectors bev --registrations online --trajectories OLD --out NEW
 
 Three resumable Hydra sweeps (``semmap run -m``, two jobs at a time, each job in its own process) into --out;
 re-running skips finished jobs and failed jobs are marked:
@@ -11,8 +12,9 @@ re-running skips finished jobs and failed jobs are marked:
   path, sensor and seed as ``semmap run``; depth stored in millimetres), which the ``gt/`` and
   ``fgr_icp_replayed/`` jobs read instead of rendering 300 frames again (reading is about 10x faster);
 - ``gt/``: every scene x every detector with ground-truth poses;
-- ``fgr_icp/SCENE/``: each scene registered once with ``fgr_icp`` (oracle detector);
-- ``fgr_icp_replayed/``: the other detectors on those very poses (``registration=replay`` of each scene's
+- ``REGISTRATION/SCENE/``: for each estimating registration (``--registrations``; ``online``, the default, and
+  any other), each scene registered once (oracle detector);
+- ``REGISTRATION_replayed/``: the other detectors on those very poses (``registration=replay`` of each scene's
   ``trajectory_est.txt``), so registration runs once per scene, not once per detector, and every detector
   sees the same map errors. ``--trajectories OLD`` replays the trajectories of an earlier eval folder instead
   of registering again (a retrained detector on the very poses of an earlier table).
@@ -40,6 +42,7 @@ from semmap.app import launch
 from semmap.evaluation.omq import box_overlaps, loss_breakdown
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
+from semmap.registration import ESTIMATORS
 from semmap.sources.tum import load_cabinet_cuboid
 from semmap.tables import collect_runs, markdown
 
@@ -165,12 +168,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_detectors"))
     parser.add_argument("--scenes", nargs="+", default=SCENES)
     parser.add_argument("--detectors", nargs="+", default=DETECTORS)
-    parser.add_argument("--registrations", nargs="+", default=["gt", "fgr_icp"], choices=["gt", "fgr_icp"])
+    parser.add_argument("--registrations", nargs="+", default=["gt", "online"], choices=["gt", *(r for r in ESTIMATORS if r != "gt")],
+                        help="gt and the estimating registrations to score the detectors on")
     parser.add_argument("--max-frames", type=int, default=0, help="frames per scene (0: the whole path)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--trajectories", type=Path, default=None,
-                        help="an earlier eval folder: replay its fgr_icp/SCENE/trajectory_est.txt instead of "
-                             "registering again (new detectors or weights on the same poses)")
+                        help="an earlier eval folder: replay its REGISTRATION/SCENE/trajectory_est.txt instead "
+                             "of registering again (new detectors or weights on the same poses)")
     parser.add_argument("--table-only", action="store_true", help="do not run, only collect and print")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -178,11 +182,14 @@ def main(argv: list[str] | None = None) -> int:
     common = [f"scene={','.join(args.scenes)}", *args.overrides,
               *([f"max_frames={args.max_frames}"] if args.max_frames else [])]
     others = [d for d in args.detectors if d != "oracle"]
-    registered = (args.trajectories.resolve() if args.trajectories else out) / "fgr_icp"
+    estimated = [r for r in args.registrations if r != "gt"]
+    source = args.trajectories.resolve() if args.trajectories else out
     if args.trajectories and not args.table_only:
-        missing = [s for s in args.scenes if not (registered / s / "trajectory_est.txt").exists()]
-        if missing:
-            parser.error(f"--trajectories {args.trajectories}: no fgr_icp/SCENE/trajectory_est.txt for {missing}")
+        for registration in estimated:
+            missing = [s for s in args.scenes if not (source / registration / s / "trajectory_est.txt").exists()]
+            if missing:
+                parser.error(f"--trajectories {args.trajectories}: no {registration}/SCENE/trajectory_est.txt for "
+                             f"{missing}")
     cached = ["scene.kind=sequence", f"scene.root={out}/frames/${{scene.name}}", EXCLUDE]
     if not args.table_only:
         if "gt" in args.registrations or others:
@@ -190,16 +197,16 @@ def main(argv: list[str] | None = None) -> int:
         if "gt" in args.registrations:
             sweep(["registration=gt", f"detector={','.join(args.detectors)}", *cached, *common], out / "gt",
                   args.jobs)
-        if "fgr_icp" in args.registrations:
+        for registration in estimated:
             if not args.trajectories:
-                sweep(["registration=fgr_icp", "detector=oracle", "hydra.sweep.subdir=${scene.name}", *common],
-                      out / "fgr_icp", args.jobs)
+                sweep([f"registration={registration}", "detector=oracle", "hydra.sweep.subdir=${scene.name}",
+                       *common], out / registration, args.jobs)
             if others:
                 sweep(["registration=replay", f"detector={','.join(others)}",
-                       f"registration.replay.trajectory={registered}/${{scene.name}}/trajectory_est.txt", *cached,
-                       *common], out / "fgr_icp_replayed", args.jobs)
-    sweeps = [(out / name, relabel) for name, relabel in
-              (("gt", None), ("fgr_icp", None), ("fgr_icp_replayed", "fgr_icp")) if (out / name).exists()]
+                       f"registration.replay.trajectory={source}/{registration}/${{scene.name}}/trajectory_est.txt",
+                       *cached, *common], out / f"{registration}_replayed", args.jobs)
+    names = [("gt", None)] + [(name, None) for name in estimated] + [(f"{name}_replayed", name) for name in estimated]
+    sweeps = [(out / name, relabel) for name, relabel in names if (out / name).exists()]
     runs = [(root, collect_runs(root), relabel) for root, relabel in sweeps]
     parts = [part for part in (summarise(r, relabel) for _, r, relabel in runs) if len(part)]
     table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()

@@ -134,7 +134,7 @@ def test_unknown_registration_variant_fails_naming_the_options(tmp_path):
 
 
 def test_lift2d_on_frames_without_masks_fails_naming_the_field_before_registering(tmp_path):
-    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=multiway", "max_frames=3", "detector=lift2d",
+    proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=sparse_keyframes", "max_frames=3", "detector=lift2d",
                             "detector.mask_provider=renderer"], tmp_path)
     assert proc.returncode == 2
     assert "detector.mask_provider" in proc.stderr and "Traceback" not in proc.stderr

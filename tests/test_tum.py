@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import pytest
+import yaml
 from PIL import Image
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
@@ -18,6 +19,8 @@ from semmap.errors import InputError
 from semmap.io.tum import pose_from_tum, pose_to_tum, read_tum_trajectory, write_tum_trajectory
 from semmap.registration import CloudsConfig
 from semmap.registration.clouds import frame_cloud
+from semmap.sources import open_source
+from semmap.sources.spec import SceneSpec
 from semmap.sources.tum import (
     associate_timestamps,
     bundled_tum_cabinet_dir,
@@ -273,20 +276,33 @@ def test_snapping_the_kinects_floor_removes_the_yaw_bias_of_point_to_plane_icp(c
     assert abs(biases[1]) < 0.1
 
 
-def test_the_cabinet_scene_sets_how_it_is_registered_and_the_command_line_still_wins():
-    from semmap.config import compose_config
+def test_sparse_keyframes_is_a_registration_preset_no_scene_sets_registration_and_the_command_line_wins():
+    from semmap.config import compose_config, config_dir
     from semmap.pipeline import PipelineConfig
 
     def registration(*overrides):
         return compose_config("config", list(overrides), PipelineConfig).registration
 
-    tum = registration("scene=tum_fr3_cabinet", "registration=multiway")
+    tum = registration("scene=tum_fr3_cabinet", "registration=sparse_keyframes", "registration.method=multiway")
     assert (tum.method, tum.clouds.snap_planes, tum.icp.method, tum.multiway.graph_window) == (
         "multiway", 1, "point_to_plane", 10)
     assert tum.icp.from_previous and tum.anchor.level_initial_pose
-    overridden = registration("scene=tum_fr3_cabinet", "registration=icp", "registration.icp.method=colored",
-                              "registration.clouds.voxel_size=0.02")
-    assert (overridden.icp.method, overridden.clouds.voxel_size, overridden.clouds.stride) == ("colored", 0.02, 1)
-    twin = registration("scene=miniroom_1", "registration=multiway")
-    assert (twin.clouds.snap_planes, twin.icp.method, twin.multiway.graph_window, twin.icp.from_previous) == (
+    overridden = registration("scene=tum", "scene.root=/data/seq", "registration=sparse_keyframes",
+                              "registration.icp.method=colored", "registration.clouds.voxel_size=0.02")
+    assert (overridden.method, overridden.icp.method, overridden.clouds.voxel_size, overridden.clouds.stride) == (
+        "icp", "colored", 0.02, 1)
+    plain = registration("scene=tum_fr3_cabinet", "registration=multiway")
+    assert (plain.clouds.snap_planes, plain.icp.method, plain.multiway.graph_window, plain.icp.from_previous) == (
         0, "colored", 1, False)
+    for scene in sorted((config_dir() / "scene").glob("*.yaml")):
+        assert "registration" not in (yaml.safe_load(scene.read_text()) or {}), scene.name
+
+
+def test_a_tum_scene_without_a_folder_is_refused_naming_scene_root_and_the_cabinet_needs_none():
+    from semmap.config import compose_config
+    from semmap.pipeline import PipelineConfig
+
+    with pytest.raises(InputError, match="scene.root"):
+        compose_config("config", ["scene=tum"], PipelineConfig)
+    spec = compose_config("config", ["scene=tum", f"scene.root={bundled_tum_cabinet_dir()}"], PipelineConfig).scene
+    assert open_source(spec).n_frames == open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum")).n_frames == 58

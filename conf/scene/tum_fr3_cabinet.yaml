@@ -1,11 +1,7 @@
 # @package _global_
-# Real Kinect data: 58 keyframes of TUM RGB-D fr3/cabinet with motion-capture poses (bundled).
-# The scene also sets how its frames are registered and where lift2d's masks come from (a command-line
-# registration.* or detector.* override, e.g. registration.clouds.voxel_size=0.02, still wins):
-# the keyframes are 0.67 s apart (median step 0.155 m and 6.7 degrees, at most 0.23 m and 17 degrees) and come
-# from a real Kinect. Each setting and what it changed is in the README ("The real TUM cabinet").
-# Register it with registration=icp or registration=multiway: the default, online, loses these sparse
-# keyframes without odometry (reports/registration.md).
+# Real Kinect data: 58 keyframes of TUM RGB-D fr3/cabinet with motion-capture poses (bundled). Register them
+# with registration=sparse_keyframes (ICP; registration.method=multiway for the pose graph): the default,
+# online, loses these sparse keyframes without odometry (reports/tum_cabinet.md).
 scene:
   name: tum_fr3_cabinet
   kind: tum
@@ -13,31 +9,3 @@ scene:
 detector:
   # a real camera has no renderer masks: lift2d reads the sequence's bundled YOLO boxes instead
   mask_provider: tum_yolo
-registration:
-  clouds:
-    # the Kinect's floor is not flat in its depth and turned every step too far; snapped flat it does not
-    snap_planes: 1
-    # 58 frames: fine clouds are affordable
-    voxel_size: 0.015
-    stride: 1
-    # (with icp.scales and the guard below) no odometry: a constant-velocity guess is up to 15 cm and 17
-    # degrees off at this spacing, so ICP's first pass reaches 16 cm (8 cm clouds) and the guard allows what the
-    # sequence moves
-    distance_voxels: 2.0
-  icp:
-    # coloured ICP's photometric term keeps a yaw bias on these frames even with the floor snapped
-    method: point_to_plane
-    scales: [5.33, 2.0, 1.0]
-    # ICP (icp, fgr_icp, multiway's streaming) also from the previous pose: a constant-velocity guess refused
-    # once lost the track for good
-    from_previous: true
-  guard:
-    max_jump_m: 0.5
-    max_jump_deg: 30.0
-  multiway:
-    # each keyframe joined to the next ten, and edges pruned only beyond 10 cm of disagreement
-    graph_window: 10
-    graph_distance_m: 0.1
-  anchor:
-    # keyframe 0's motion-capture pose is tilted about 2 degrees against its floor: level it on the floor
-    level_initial_pose: true

@@ -8,6 +8,8 @@ from semmap.sources.synthetic.random_scene import RandomRoomConfig
 from semmap.sources.synthetic.scene import SceneConfig
 
 SCENE_KINDS = ("twin", "random", "tum", "sequence")
+#: The scene whose ``tum`` frames are the bundled keyframes when it names no ``root``.
+BUNDLED_TUM = "tum_fr3_cabinet"
 
 
 @dataclass(frozen=True)
@@ -17,8 +19,8 @@ class SceneSpec:
     #: Short name used in folder names (``miniroom_1``, ``random_7``).
     name: str = "miniroom_1"
     #: ``twin`` (lay out a bundled ground truth), ``random`` (a random room by ``layout_seed``), ``tum`` (a TUM
-    #: RGB-D sequence at ``root``; empty = the bundled fr3/cabinet keyframes) or ``sequence`` (a semmap sequence
-    #: folder at ``root``).
+    #: RGB-D sequence at ``root``; the scene ``tum_fr3_cabinet`` with no root reads the bundled keyframes) or
+    #: ``sequence`` (a semmap sequence folder at ``root``).
     kind: str = "twin"
     #: For twins: the BenchBot environment ``name:variant``.
     environment: str = "miniroom:1"
@@ -34,3 +36,6 @@ class SceneSpec:
             raise ValueError(f"scene.kind must be one of {SCENE_KINDS}, got {self.kind!r}")
         if self.kind == "sequence" and not self.root:
             raise ValueError("scene.kind=sequence needs scene.root (the sequence folder)")
+        if self.kind == "tum" and not self.root and self.name != BUNDLED_TUM:
+            raise ValueError(f"scene.kind=tum needs scene.root (a TUM RGB-D sequence folder); only "
+                             f"scene={BUNDLED_TUM} reads the bundled keyframes")
