@@ -212,8 +212,8 @@ def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
 
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg", "failures",
-                  "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
+REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg",
+                  "failures", "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
 
 def report_columns(table: pd.DataFrame) -> pd.DataFrame:

@@ -168,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("outputs/eval_detectors"))
     parser.add_argument("--scenes", nargs="+", default=SCENES)
     parser.add_argument("--detectors", nargs="+", default=DETECTORS)
-    parser.add_argument("--registrations", nargs="+", default=["gt", "online"], choices=["gt", *(r for r in ESTIMATORS if r != "gt")],
+    parser.add_argument("--registrations", nargs="+", default=["gt", "online"],
+                        choices=["gt", *(r for r in ESTIMATORS if r != "gt")],
                         help="gt and the estimating registrations to score the detectors on")
     parser.add_argument("--max-frames", type=int, default=0, help="frames per scene (0: the whole path)")
     parser.add_argument("--jobs", type=int, default=2)

@@ -55,8 +55,11 @@ def test_a_90_degree_jump_without_odometry_loses_tracking_but_never_corrupts_the
     """No odometry: after the jump nothing overlaps the local map, so every later step fails; those frames'
     constant-velocity guesses are not fused, and the map equals the ground-truth-pose map of the frames before."""
     jump = ["detector=oracle", "max_frames=14", "fault.jump_at=4", "fault.jump_deg=90"]
-    lost = semmap_run([f"registration={registration}", "registration.prior.kind=constant_velocity", *jump],
-                      tmp_path / "lost")
+    # Clouds to 3 m, as every variant but online registers by default: without odometry the first step's guess is
+    # the previous pose, 10 degrees off on the spin, and online's reach to 4 m (for its odometry-seeded steps)
+    # does not pull that in, so the frames before the jump would not be tracked either.
+    lost = semmap_run([f"registration={registration}", "registration.prior.kind=constant_velocity",
+                       "registration.clouds.max_depth=3.0", *jump], tmp_path / "lost")
     before = semmap_run(["registration=gt", "detector=oracle", "max_frames=4"], tmp_path / "before")
     assert lost.returncode == 0 and before.returncode == 0, lost.stderr + before.stderr
     got = json.loads((tmp_path / "lost" / "metrics.json").read_text())

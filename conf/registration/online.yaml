@@ -4,6 +4,8 @@ method: online
 clouds:
   # Depth out to 4 m, the Kinect's rated range: within 3 m a camera in a large room often sees only floor, which
   # leaves the heading to the odometry (reports/registration.md, "Depth range and odometry calibration").
+  # Without odometry, from guesses many degrees off, clouds to 3 m converge where these do not: set
+  # registration.clouds.max_depth=3.0 there.
   max_depth: 4.0
 prior:
   # The odometry's heading drift, fitted from the registered steps and removed from its prior.

@@ -48,7 +48,7 @@ def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int,
     Kinect's floor is not flat in its depth (on the TUM cabinet keyframes it departs from its best plane by
     millimetres to 1.5 cm), and point-to-plane ICP reads in-plane constraints from that which a flat floor
     does not have. On those keyframes the floor turned every registered step too far about the vertical;
-    snapped, it does not (README, "The real TUM cabinet").
+    snapped, it does not (reports/tum_cabinet.md).
     """
     points, normals = np.asarray(pcd.points).copy(), np.asarray(pcd.normals).copy()
     free = np.arange(len(points))

@@ -109,9 +109,10 @@ class PriorConfig:
     #: (a rotation counted as the motion of a point 1 m away) are left to the odometry alone (degeneracy-aware
     #: fusion, after Zhang, Kaess and Singh, ICRA 2016). On a real wall the normals' noise gives the free slide
     #: along it more information than one odometry step has; a ratio removes it. 0 (the default) keeps the
-    #: information as computed. What it changed on the twins: README, "Degenerate motions" (it helped on the
-    #: minirooms and hurt in the houses, probably because the odometry's systematic drift then decides more of
-    #: each step). ``rgbd_odometry`` ignores it: its photometric term constrains those motions.
+    #: information as computed. What it changed on the twins: reports/registration_options.md, "Degenerate
+    #: motions" (it helped on the minirooms and hurt in the houses, probably because the odometry's systematic
+    #: drift then decides more of each step). ``rgbd_odometry`` ignores it: its photometric term constrains those
+    #: motions.
     degeneracy_ratio: float = 0.0
     #: Fit the odometry's heading drift per metre from the accepted steps as they arrive and remove it from
     #: every later odometry prior (``odometry.OdometryCalibration``): where the points leave the heading free,
@@ -146,7 +147,7 @@ class AnchorConfig:
     #: floor (its largest plane within ``level_max_tilt_deg`` of horizontal, below the camera; fitted as
     #: ``clouds.snap_plane_distance_m`` and ``clouds.snap_plane_min_share`` say) is level, as the world frame's
     #: z-up floor is. For starts whose tilt is less certain than a floor fit: the TUM cabinet's motion-capture pose
-    #: of keyframe 0 is tilted against its floor (README, "The real TUM cabinet"). BenchBot's start pose is exact,
+    #: of keyframe 0 is tilted against its floor (reports/tum_cabinet.md). BenchBot's start pose is exact,
     #: so the twins leave it off.
     level_initial_pose: bool = False
     #: The floor's largest tilt from horizontal that ``level_initial_pose`` accepts (degrees, in (0, 90)).
@@ -176,8 +177,8 @@ class IcpConfig:
     scales: list[float] = field(default_factory=lambda: [4.0, 2.0, 1.0])
     #: ``icp``, ``fgr_icp`` (and ``multiway``'s streaming ICP): also run ICP from the previous pose (no motion) beside
     #: its other starts and keep the best fit among the results inside the guard's jump bounds. Without odometry the
-    #: constant-velocity guess can be far off where the camera slows or turns (TUM's sparse keyframes: README, "The
-    #: real TUM cabinet"), and one result refused there loses the track: every later guess extrapolates the
+    #: constant-velocity guess can be far off where the camera slows or turns (TUM's sparse keyframes:
+    #: reports/tum_cabinet.md), and one result refused there loses the track: every later guess extrapolates the
     #: refused one.
     from_previous: bool = False
 
@@ -198,7 +199,7 @@ class FgrConfig:
     distance_voxels: float = 1.5
     #: ``fgr_icp``: where ICP starts: ``best`` (from FGR's result and from the prior, the result with the higher
     #: fitness, then lower RMSE, kept) or ``fgr`` (FGR's result when it lands near the prior, else the prior).
-    #: ``best`` drifted less on the twins measured, for slightly fewer frames/s (README): a
+    #: ``best`` drifted less on the twins measured, for slightly fewer frames/s (reports/registration_options.md): a
     #: wrong FGR match inside the jump bounds no longer decides the step.
     icp_init: str = "best"
     #: ``fgr_seed`` voxel size: the report's 8e-5 in millimetre-scaled units is 8 cm.

@@ -348,8 +348,8 @@ class RgbdOdometry(Registrar):
         """The geometric information as computed: the photometric term also constrains what geometry leaves free.
 
         Dropping the weak geometric directions here (``without_degenerate``) made the steps worse on every twin
-        measured (RPE translation 0.5-1.6 mm -> 1.8-2.8 mm on miniroom:1-5; README), as the odometry then decided the
-        motions that the images' texture had fixed.
+        measured (reports/registration_options.md), as the odometry then decided the motions that the images'
+        texture had fixed.
         """
         return point_to_plane_information(self._current[1], self._target, pose, self.config.clouds)
 
