@@ -161,3 +161,14 @@ def test_the_registration_bench_repeats_every_variant_that_ransac_decides_over_t
     assert seeds_of(RegistrationConfig(method="icp", clouds=CloudsConfig(snap_planes=1)), [0, 1, 2]) == [0, 1, 2]
     levelled = RegistrationConfig(method="multiway", anchor=AnchorConfig(level_initial_pose=True))
     assert seeds_of(levelled, [4, 5]) == [4, 5]
+
+
+def test_the_demo_block_keeps_the_runs_summary_the_scores_and_the_first_class_rows():
+    run_log = ("[2026][semmap.pipeline][INFO] - miniroom_1 / online / lift2d: 300 frames at 7.2 frames/s; ATE 0.02 m\n"
+               "[2026][semmap.pipeline][INFO] - time per stage: source 26.7 s\n[2026][semmap][INFO] - other\n")
+    evaluation = "| source | OMQ |\n|:--|--:|\n| r | 0.66 |\n\nPer class\n| class |\n|:--|\n| apple |\n| bed |\n"
+    lines = _script("run_demo").kept(run_log, evaluation)
+    assert lines[:2] == ["miniroom_1 / online / lift2d: 300 frames at 7.2 frames/s; ATE 0.02 m",
+                         "time per stage: source 26.7 s"]
+    assert lines[2:] == ["| source | OMQ |", "|:--|--:|", "| r | 0.66 |", "", "Per class", "| class |", "|:--|",
+                         "| apple |", "..."]

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from semmap.errors import InputError
-from semmap.reports import render_tables
+from semmap.reports import render, render_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,3 +32,14 @@ def test_a_marked_table_is_rewritten_from_its_csv_and_the_rest_kept(tmp_path):
 def test_a_table_whose_csv_is_missing_names_the_file(tmp_path):
     with pytest.raises(InputError, match="missing.csv"):
         render_tables("<!-- table: missing.csv -->\n<!-- end table -->\n", tmp_path)
+
+
+def test_an_output_block_is_the_named_file_in_a_code_fence_and_a_missing_file_is_named(tmp_path):
+    (tmp_path / "out.txt").write_text("OMQ 0.66\n(commit abc)\n")
+    text = "# R\n<!-- output: out.txt -->\n```\nOMQ 0.1\n```\n<!-- end output -->\nafter\n"
+    fresh = render(text, tmp_path)
+    assert fresh == "# R\n<!-- output: out.txt -->\n```\nOMQ 0.66\n(commit abc)\n```\n<!-- end output -->\nafter\n"
+    assert render(fresh, tmp_path) == fresh
+    with pytest.raises(InputError, match="gone.txt"):
+        render("<!-- output: gone.txt -->\n<!-- end output -->\n", tmp_path)
+
