@@ -276,10 +276,8 @@ def main(argv: list[str] | None = None) -> int:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
             for preset in args.tum_presets:
-                overrides = ([f"registration={preset}", f"registration.method={method}"] if preset
-                             else [f"registration={method}"])
-                config = compose_config("config", ["scene=tum_fr3_cabinet", *overrides, *args.overrides],
-                                        PipelineConfig).registration
+                config = registration_config("tum_fr3_cabinet", preset or method,
+                                             [*([f"registration.method={method}"] if preset else []), *args.overrides])
                 for seed in seeds_of(config, args.seeds):
                     log.info("TUM fr3/cabinet: %s %s(seed %d)", method, preset and preset + " ", seed)
                     rows.append({"scene": "TUM fr3/cabinet", "settings": preset or "as configured",

@@ -210,7 +210,7 @@ def main(argv: list[str]) -> int:
     """Run ``semmap run ARGS`` (Hydra overrides and flags); a key that has moved is an error saying where to."""
     moved = moved_overrides([a for a in argv if not a.startswith("-")], PipelineConfig)
     if moved:
-        sys.stderr.write(f"semmap run: error: {'; '.join(moved)}\n")
+        sys.stderr.write(f"semmap run: error: {'; '.join(f'{key} is {new} now' for key, new in moved)}\n")
         return 2
     sys.argv = ["semmap run", *argv]
     _main()

@@ -39,6 +39,10 @@ def group_options(group: str) -> list[str]:
 
 def compose_config(config_name: str, overrides: list[str], schema: type[T]) -> T:
     """Compose ``conf/<config_name>.yaml`` with ``overrides`` and return it as an instance of ``schema``."""
+    moved = moved_overrides(overrides, schema)
+    if moved:
+        key, new = moved[0]
+        raise InputError(f"Could not override '{key}': the key has moved; it is {new} now", field="overrides")
     try:
         with initialize_config_dir(str(config_dir()), version_base="1.3"):
             cfg = compose(config_name=config_name, overrides=list(overrides))
@@ -105,30 +109,25 @@ def moved_key(key: str, schema: type) -> str | None:
     return None
 
 
-def moved_overrides(overrides: list[str], schema: type) -> list[str]:
-    """For each override (``key=value``, ``+key=value``, sweeps alike) of a key that has moved: where it is now."""
+def moved_overrides(overrides: list[str], schema: type) -> list[tuple[str, str]]:
+    """Each override (``key=value``, ``+key=value``, sweeps alike) of a key that has moved: the key and where it
+    is now."""
     found = []
     for override in overrides:
         key = override.lstrip("+~").partition("=")[0]
         new = moved_key(key, schema) if "=" in override else None
         if new is not None:
-            found.append(f"{key} is {new} now")
+            found.append((key, new))
     return found
 
 
 def _composition_error(err: HydraException) -> str:
-    """What went wrong composing: Hydra's first line, the reason (an unknown key, a wrong type) and, for a key that
-    its schema has moved (the schema's ``MOVED_KEYS``, old key -> new, relative to the schema), where it is now."""
+    """What went wrong composing: Hydra's first line and the reason (an unknown key, a wrong type)."""
     message = str(err).splitlines()[0]
     cause = err.__cause__
     if not isinstance(cause, OmegaConfBaseException):
         return message
-    message = f"{message.rstrip('.')}: {str(cause).splitlines()[0]}"
-    key, full_key = getattr(cause, "key", None), getattr(cause, "full_key", None) or ""
-    moved = getattr(getattr(cause, "object_type", None), "MOVED_KEYS", {})
-    if isinstance(key, str) and key in moved and full_key.endswith(key):
-        message += f"; it is {full_key[:len(full_key) - len(key)]}{moved[key]} now"
-    return message
+    return f"{message.rstrip('.')}: {str(cause).splitlines()[0]}"
 
 
 def _unknown_option(overrides: list[str], err: Exception) -> InputError:

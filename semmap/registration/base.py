@@ -118,7 +118,6 @@ class Registrar:
         self.reports: list[StepReport] = []
         self._odom: list[np.ndarray | None] = []
         self._calibration = OdometryCalibration() if config.prior.odometry_calibration else None
-        self._raw_prior: np.ndarray | None = None   # the last odometry prior before calibration
 
     # -- public ---------------------------------------------------------------------------------------------
 
@@ -128,6 +127,9 @@ class Registrar:
         if not self.poses:
             return self._record(frame, self._initial_pose(frame), 1.0, 0.0, True, None, start)
         prior, prior_name = self._prior(frame)
+        odometry = prior   # the odometry's own step, before calibration
+        if prior_name == "odometry" and self._calibration is not None:
+            prior = self._calibration.correct(self.poses[-1], odometry)
         result = self._register(frame, prior)
         if result is None:
             return self._record(frame, prior, 0.0, np.inf, False, prior_name, start, prior_name == "odometry")
@@ -137,7 +139,7 @@ class Registrar:
         ok = (fitness >= self.config.guard.min_fitness and rmse <= self.config.guard.max_rmse
               and jump_m <= max_m and jump_deg <= max_deg)
         if ok and prior_name == "odometry" and self._calibration is not None:
-            self._calibration.observe(self.poses[-1], self._raw_prior, pose)
+            self._calibration.observe(self.poses[-1], odometry, pose)
         if ok and prior_name == "odometry" and self.fuses_odometry:
             information = self._information(pose)
             if information is not None:
@@ -217,10 +219,7 @@ class Registrar:
     def _prior(self, frame: Frame) -> tuple[np.ndarray, str]:
         last = self.poses[-1]
         if self.config.prior.kind == "odometry" and frame.pose_odom is not None and self._odom[-1] is not None:
-            self._raw_prior = last @ np.linalg.inv(self._odom[-1]) @ frame.pose_odom
-            if self._calibration is None:
-                return self._raw_prior, "odometry"
-            return self._calibration.correct(last, self._raw_prior), "odometry"
+            return last @ np.linalg.inv(self._odom[-1]) @ frame.pose_odom, "odometry"
         if self.config.prior.kind != "none" and len(self.poses) >= 2:
             return last @ np.linalg.inv(self.poses[-2]) @ last, "constant_velocity"
         return last.copy(), "previous"
