@@ -90,3 +90,26 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"registration.online.{field}"):
         dataclasses.replace(OnlineConfig(), **{field: value})
+
+
+def test_edge_information_is_open3d_multiway_information():
+    import open3d as o3d
+    import small_gicp
+
+    from semmap.registration.online import _Observation, edge_information
+
+    rng = np.random.default_rng(3)
+    source_points = rng.uniform(-2.0, 2.0, (3000, 3))
+    target_points = source_points + rng.normal(0.0, 0.02, source_points.shape)
+    transformation = np.eye(4)
+    transformation[:3, 3] = [0.01, -0.02, 0.005]
+
+    def observation(points):
+        cloud = small_gicp.PointCloud(points)
+        return _Observation(cloud, small_gicp.KdTree(cloud))
+
+    ours = edge_information(observation(source_points), observation(target_points), transformation, 0.045)
+    clouds = [o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p)) for p in (source_points, target_points)]
+    open3d = o3d.pipelines.registration.get_information_matrix_from_point_clouds(*clouds, 0.045, transformation)
+    assert ours[3, 3] > 100   # the clouds do correspond
+    np.testing.assert_allclose(ours, open3d, rtol=1e-9, atol=1e-6)

@@ -24,7 +24,6 @@ counts it twice and bends the graph along its systematic drift.
 from __future__ import annotations
 
 import logging
-from functools import cached_property
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,14 +56,10 @@ class _Observation:
     tree: small_gicp.KdTree
     #: Its Gaussian voxel map, built the first time a loop is verified against it (``Online._voxel_map``).
     voxel_map: small_gicp.GaussianVoxelMap | None = None
+
     @property
     def size(self) -> int:
         return self.cloud.size()
-
-    @cached_property
-    def pcd(self) -> o3d.geometry.PointCloud:
-        """Its points as an Open3D cloud (for the pose graph's edge information), built once."""
-        return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.cloud.points()[:, :3]))
 
 
 @dataclass
@@ -84,6 +79,27 @@ def inlier_rmse(source: _Observation, target: _Observation, transformation: np.n
     squared = np.asarray(squared)
     inliers = squared[squared <= distance ** 2]
     return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+
+
+def edge_information(source: _Observation, target: _Observation, transformation: np.ndarray,
+                     distance: float) -> np.ndarray:
+    """The 6x6 information (rotation, then translation) of a pose-graph edge registering ``source`` onto ``target``.
+
+    Open3D's ``get_information_matrix_from_point_clouds`` (the information its multiway registration gives an
+    edge), from the observations' own k-d trees instead of an Open3D copy of each cloud and a tree built per
+    call: every correspondence within ``distance`` adds ``G^T G`` with ``G = [-[q]x | I]`` at its target point
+    ``q``, rotation first as Open3D orders it.
+    """
+    moved = source.cloud.points()[:, :3] @ transformation[:3, :3].T + transformation[:3, 3]
+    nearest, squared = target.tree.batch_nearest_neighbor_search(moved)
+    q = target.cloud.points()[np.asarray(nearest)[np.asarray(squared) < distance ** 2], :3]
+    s = q.sum(axis=0)
+    cross = np.array([[0.0, -s[2], s[1]], [s[2], 0.0, -s[0]], [-s[1], s[0], 0.0]])
+    information = np.zeros((6, 6))
+    information[:3, :3] = np.einsum("ij,ij", q, q) * np.eye(3) - q.T @ q
+    information[:3, 3:], information[3:, :3] = cross, -cross
+    information[3:, 3:] = len(q) * np.eye(3)
+    return information
 
 
 def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
@@ -238,9 +254,8 @@ class Online(Registrar):
         return optimise
 
     def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
-        """The edge's information as Open3D's multiway registration computes it, from the two clouds."""
-        distance = self.config.clouds.distance_voxels * self.config.clouds.voxel_size
-        return reg.get_information_matrix_from_point_clouds(source.pcd, target.pcd, distance, transformation)
+        return edge_information(source, target, transformation,
+                                self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
 
     def _verify_loop(self, target: _Observation, source: _Observation,
                      estimate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
