@@ -80,3 +80,20 @@ def test_the_cache_drops_its_least_recently_used_entries_past_its_bound(tmp_path
 def test_a_bad_bound_names_its_field():
     with pytest.raises(ValueError, match="frame_cache.max_gb"):
         FrameCacheConfig(max_gb=0)
+
+
+def test_the_renderer_version_ignores_comments_and_docstrings_but_not_code(tmp_path):
+    from semmap.sources.synthetic.cache import source_digest
+
+    module = tmp_path / "m.py"
+
+    def digest(text):
+        module.write_text(text)
+        return source_digest([module], tmp_path)
+
+    base = digest('"""A module."""\n\ndef f(x):\n    """Doubles."""\n    return 2 * x\n')
+    assert digest('"""Reworded."""\n\n\ndef f(x):  # a comment\n    """Twice x."""\n    return 2 * x\n') == base
+    assert digest('"""A module."""\n\ndef f(x):\n    """Doubles."""\n    return 3 * x\n') != base
+    (tmp_path / "sub").mkdir()
+    module = tmp_path / "sub" / "m.py"
+    assert digest('"""A module."""\n\ndef f(x):\n    """Doubles."""\n    return 2 * x\n') != base   # named by its path

@@ -12,6 +12,7 @@ opens its entry, the least recently used entries of other jobs are deleted until
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import logging
@@ -39,7 +40,9 @@ _PACKAGE = Path(__file__).resolve().parent
 class FrameCacheConfig:
     """Where rendered frames are kept (``frame_cache.*``); ``enabled=false`` renders every frame."""
 
+    #: Keep and reuse rendered frames.
     enabled: bool = True
+    #: The cache folder (relative to the working directory).
     dir: str = "outputs/cache/frames"
     #: The cache's bound, GB: older entries (one per render job) are deleted past it.
     max_gb: float = 20.0
@@ -50,11 +53,27 @@ class FrameCacheConfig:
 
 
 def code_digest() -> str:
-    """A digest of the synthetic package's source files (the renderer's version, as the code is)."""
+    """A digest of the synthetic package's code (the renderer's version, as the code is).
+
+    Comments, docstrings and layout are left out (the digest is of each module's syntax tree), so editing the
+    documentation re-renders nothing, while any change to what the code does is a new renderer.
+    """
+    return source_digest(sorted(_PACKAGE.rglob("*.py")), _PACKAGE)
+
+
+def source_digest(paths: list[Path], root: Path) -> str:
+    """A digest of the Python files ``paths`` (named relative to ``root``), docstrings and comments left out."""
     digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.glob("*.py")):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
+    for path in paths:
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                    and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                    and isinstance(body[0].value.value, str)):
+                node.body = body[1:] or [ast.Pass()]
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(ast.dump(tree).encode())
     return digest.hexdigest()
 
 
