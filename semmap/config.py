@@ -137,3 +137,60 @@ def _unknown_option(overrides: list[str], err: Exception) -> InputError:
             return InputError(f"unknown option {option!r}; options: {', '.join(group_options(group))}",
                               field=f"override {override}")
     return InputError(str(err).splitlines()[0], field="overrides")
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldDoc:
+    """One leaf field of a config schema: its dotted key, declared type, value and ``#:`` comment."""
+
+    key: str
+    type: str
+    value: Any
+    doc: str
+
+
+def documented_fields(config: Any, prefix: str = "") -> list[FieldDoc]:
+    """Every leaf field of the config dataclass ``config`` (nested dataclasses walked), in declaration order.
+
+    Each field's text is its ``#:`` comment in the class body (the convention Sphinx's autodoc reads), so the
+    configuration reference is generated from the schema the commands validate against and cannot drift from it.
+    """
+    docs = field_comments(type(config))
+    out = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            out += documented_fields(value, f"{prefix}{f.name}.")
+        else:
+            out.append(FieldDoc(prefix + f.name, str(f.type), value, docs.get(f.name, "")))
+    return out
+
+
+def field_comments(cls: type) -> dict[str, str]:
+    """Field name -> the ``#:`` comment above it in ``cls``'s body or its dataclass bases'.
+
+    A comment covers the run of fields right below it (``#: Image size, pixels.`` above ``width`` and
+    ``height``), up to a blank line or the next comment.
+    """
+    import inspect
+
+    comments: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        collecting: list[str] = []
+        current = ""
+        for line in inspect.getsource(klass).splitlines()[1:]:
+            text = line.strip()
+            if text.startswith("#:"):
+                collecting.append(text[2:].strip())
+                continue
+            name, colon, _ = text.partition(":")
+            if colon and name.isidentifier() and not text.startswith(("def ", "class ", "@", "return ")):
+                if collecting:
+                    current, collecting = " ".join(collecting), []
+                if current:
+                    comments[name] = current
+                continue
+            current, collecting = "", []
+    return comments

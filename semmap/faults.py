@@ -34,12 +34,18 @@ class InjectedFault(RuntimeError):
 class FaultConfig:
     """Faults to inject into a run (frame indices count the frames as the source delivers them; -1 = off)."""
 
+    #: Frames K and K+1 arrive in swapped order (the odometry and timestamps stay in order).
     swap_at: int = -1
+    #: From frame K on, frames are dropped until the camera has turned ``jump_deg`` degrees: a large jump
+    #: with consistent odometry.
     jump_at: int = -1
     jump_deg: float = 90.0
+    #: Frames K to K + ``blank_frames`` - 1 have no depth (a sensor dropout).
     blank_at: int = -1
     blank_frames: int = 0
+    #: The job raises at frame K (a job that crashes).
     raise_at: int = -1
+    #: The job's process gets SIGKILL at frame K.
     kill_at: int = -1
 
     @property

@@ -52,16 +52,23 @@ log = logging.getLogger(__name__)
 class OutputConfig:
     """File names inside the run directory."""
 
+    #: The run's summary: config, timings, ATE, OMQ and its breakdown.
     metrics: str = "metrics.json"
+    #: The estimated and the ground-truth trajectories (TUM format, camera-to-world).
     trajectory_est: str = "trajectory_est.txt"
     trajectory_gt: str = "trajectory_gt.txt"
+    #: One row per frame: fitness, inlier RMSE, accepted or the fallback taken, time.
     registration_log: str = "registration.csv"
+    #: The fused map's points and, for ``mapping=tsdf``, its mesh.
     map: str = "map.ply"
     mesh: str = "mesh.ply"
+    #: The object map in BenchBot's results format.
     results: str = "results.json"
+    #: OMQ scores, and the per-object and per-class breakdowns.
     scores: str = "scores.json"
     per_object: str = "per_object.csv"
     per_class: str = "per_class.csv"
+    #: The Rerun recording.
     recording: str = "recording.rrd"
 
 

@@ -1,17 +1,24 @@
 """Generated parts of the Markdown reports and the README (``experiments/make_reports.py``).
 
 A table block is rewritten from the CSV it names, an output block from the text file it names (a command's
-output as a run printed it, kept beside its provenance)::
+output as a run printed it, kept beside its provenance), a config block from the schema of the root config it
+names (every field, its value as the command composes it with no overrides, and its ``#:`` comment)::
 
     <!-- table: registration/bench.csv -->         <!-- output: demo/make_demo.txt -->
     | ... generated ... |                          ```
     <!-- end table -->                             ... the file's text ...
                                                    ```
                                                    <!-- end output -->
+    <!-- config: config -->
+    | ... generated ... |
+    <!-- end config -->
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
+import json
 import re
 from pathlib import Path
 
@@ -25,12 +32,15 @@ MARKDOWN_ROOTS = ("reports", "docs")
 MARKDOWN_FILES = ("README.md",)
 _TABLE = re.compile(r"(<!-- table: (?P<csv>[^ ]+?)(?: digits=(?P<digits>\d+))? -->\n)(?P<body>.*?)(<!-- end table -->)",
                     re.DOTALL)
+_CONFIG = re.compile(r"(<!-- config: (?P<name>[a-z_]+) -->\n)(?P<body>.*?)(<!-- end config -->)", re.DOTALL)
+#: The root configs (``conf/<name>.yaml``) a config block can document, and their schemas (``module:class``).
+CONFIG_SCHEMAS = {"config": "semmap.pipeline:PipelineConfig", "render": "semmap.sources.synthetic.generate:RenderJob"}
 _OUTPUT = re.compile(r"(<!-- output: (?P<file>[^ ]+?) -->\n)(?P<body>.*?)(<!-- end output -->)", re.DOTALL)
 
 
 def render(text: str, folder: Path) -> str:
     """``text`` with every table and output block regenerated from the file it names (relative to ``folder``)."""
-    return render_outputs(render_tables(text, folder), folder)
+    return render_configs(render_outputs(render_tables(text, folder), folder))
 
 
 def render_outputs(text: str, folder: Path) -> str:
@@ -70,3 +80,46 @@ def _integers(frame: pd.DataFrame) -> pd.DataFrame:
         if column.dtype.kind == "f" and column.notna().any() and (column.dropna() % 1 == 0).all():
             out[name] = column.astype("Int64")
     return out
+
+
+def render_configs(text: str) -> str:
+    """``text`` with every marked config block replaced by that root config's field reference."""
+
+    def block(match: re.Match) -> str:
+        if match["name"] not in CONFIG_SCHEMAS:
+            raise InputError(f"no root config {match['name']!r} to document; known: {sorted(CONFIG_SCHEMAS)}",
+                             field="config")
+        return f"{match[1]}{config_reference(match['name'])}\n{match[4]}"
+
+    return _CONFIG.sub(block, text)
+
+
+def config_reference(name: str) -> str:
+    """Every field of root config ``name``: one table per top-level group, keys dotted, values as composed."""
+    from semmap.config import compose_config, documented_fields
+
+    module, _, cls = CONFIG_SCHEMAS[name].partition(":")
+    config = compose_config(name, [], getattr(importlib.import_module(module), cls))
+    groups: dict[str, list[str]] = {}
+    top = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    for doc in documented_fields(config):
+        group = doc.key.split(".")[0] if "." in doc.key else ""
+        cells = [f"`{doc.key}`", f"`{_yaml(doc.value)}`", doc.type, doc.doc]
+        groups.setdefault(group, []).append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    parts = []
+    for group, rows in groups.items():
+        title = (f"**`{group}.*`**: {_first_line(type(top[group]).__doc__)}" if group
+                 else "**Top-level fields**")
+        parts.append(f"{title}\n\n| key | value | type | what |\n|---|---|---|---|\n" + "\n".join(rows) + "\n")
+    return "\n".join(parts)
+
+
+def _first_line(doc: str | None) -> str:
+    return (doc or "").strip().split("\n\n")[0].replace("\n", " ").replace("    ", " ")
+
+
+def _yaml(value) -> str:
+    """A value as it is written in an override (``true``, ``[1.5]``, ``""``)."""
+    if isinstance(value, tuple):
+        value = list(value)
+    return json.dumps(value) if isinstance(value, (str, bool, list, type(None))) else repr(value)

@@ -66,6 +66,8 @@ class OdometryConfig:
 class PathConfig:
     """Which path to drive and how."""
 
+    #: ``active`` (drive, stop and turn toward what is unseen), ``passive`` (the ground truth's own poses),
+    #: ``smooth`` (a smooth loop at a fixed spacing) or ``explore`` (frontier exploration of the floor).
     kind: str = "active"
     #: Most frames to produce (active and smooth; passive uses the file's poses, capped to this).
     max_frames: int = 300

@@ -27,6 +27,7 @@ from semmap.types import Frame, Intrinsics
 class NoiseConfig:
     """Kinect-like sensor imperfections; ``enabled=False`` renders exact depth and colour."""
 
+    #: Apply the sensor model (false: exact depth and colour).
     enabled: bool = True
     #: Axial depth noise sigma(z) = sigma_base + sigma_quadratic * (z - 0.4)^2, metres.
     sigma_base: float = 0.0012
@@ -51,8 +52,10 @@ class NoiseConfig:
 class SensorConfig:
     """The camera: pinhole intrinsics and image size (default: a 640x480 Kinect-like camera)."""
 
+    #: Image size, pixels.
     width: int = 640
     height: int = 480
+    #: Focal lengths and principal point, pixels.
     fx: float = 525.0
     fy: float = 525.0
     cx: float = 319.5
