@@ -25,6 +25,7 @@ import argparse
 import logging
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import open3d as o3d
@@ -38,6 +39,7 @@ from semmap.evaluation.trajectory import trajectory_errors
 from semmap.pipeline import PipelineConfig
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.reports import checkout_commit
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.cache import FrameCacheConfig
@@ -299,7 +301,8 @@ def main(argv: list[str] | None = None) -> int:
                      "frames/s; fgr_icp >= 15 frames/s and <= 0.05 m mean; cost ratio <= 1.3 for incremental variants)\n"
                      + markdown(table, digits=4) + "\n")
     if args.csv:
-        report_columns(table).to_csv(args.csv, index=False)
+        report_columns(table).assign(commit=checkout_commit(Path(__file__).resolve().parents[1])).to_csv(
+            args.csv, index=False)
     return 0
 
 

@@ -44,6 +44,7 @@ from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
 from semmap.registration import ESTIMATORS
 from semmap.sources.tum import load_cabinet_cuboid
+from semmap.reports import checkout_commit
 from semmap.tables import collect_runs, markdown
 
 log = logging.getLogger("eval_detectors")
@@ -228,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                  markdown(tum)]
     report = "\n".join(text)
     atomic_write_text(out / "eval_detectors.md", report + "\n")
+    table["commit"] = checkout_commit(Path(__file__).resolve().parents[1])
     atomic_write_text(out / "eval_detectors.csv", table.to_csv(index=False))
     sys.stdout.write(report + "\n")
     return 0

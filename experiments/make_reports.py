@@ -1,5 +1,7 @@
 """Regenerate every table and output block in ``reports/``, ``docs/`` and the README (``make reports``).
 
+First the README's headline table (``reports/headline.csv``) is assembled from the detector reports' CSVs.
+
 A table is written between a marker naming its CSV (relative to the Markdown file) and an end marker, an output
 block from the text file it names (``semmap.reports``)::
 
@@ -17,7 +19,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from semmap.reports import MARKDOWN_FILES, MARKDOWN_ROOTS, render
+import pandas as pd
+
+from semmap.reports import MARKDOWN_FILES, MARKDOWN_ROOTS, headline_table, render
+
+#: The README's headline results, assembled from the detector reports' CSVs (``semmap.reports.headline_table``).
+HEADLINE = "reports/headline.csv"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,6 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     root = Path(__file__).resolve().parents[1]
     stale = []
+    reports = root / "reports" / "detectors"
+    headline = headline_table(pd.read_csv(reports / "omq.csv"), pd.read_csv(reports / "default_registration.csv"))
+    fresh_csv = headline.to_csv(index=False)
+    if not (root / HEADLINE).exists() or (root / HEADLINE).read_text() != fresh_csv:
+        stale.append(Path(HEADLINE))
+        if not args.check:
+            (root / HEADLINE).write_text(fresh_csv)
     paths = [path for folder in MARKDOWN_ROOTS for path in sorted((root / folder).rglob("*.md"))]
     for path in [*paths, *(root / name for name in MARKDOWN_FILES)]:
         text = path.read_text()

@@ -20,21 +20,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from semmap.reports import checkout_commit
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "reports" / "demo" / "make_demo.txt"
 #: The per-class rows kept after the table's header.
 CLASS_ROWS = 1
 #: The run's log lines kept (after the log prefix).
 SUMMARY = re.compile(r"\] - (.* frames at .*|time per stage: .*)$")
-
-
-def commit() -> str:
-    """The checked-out commit, marked ``+changes`` when the tree differs from it."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                          check=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
-                           text=True, check=True).stdout.strip()
-    return head + ("+changes" if dirty else "")
 
 
 def kept(run_log: str, eval_out: str) -> list[str]:
@@ -67,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     frames = "frame cache as it was" if args.cached else "frames rendered into an empty frame cache"
     when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
     lines = kept(run.stderr + run.stdout, evaluation.stdout)
-    lines.append(f"(commit {commit()}, {when}: {wall:.0f} s wall for both commands, {frames}; "
+    lines.append(f"(commit {checkout_commit(ROOT)}, {when}: {wall:.0f} s wall for both commands, {frames}; "
                  f"python experiments/run_demo.py{' --cached' if args.cached else ''})")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text("\n".join(lines) + "\n")

@@ -38,6 +38,18 @@ CONFIG_SCHEMAS = {"config": "semmap.pipeline:PipelineConfig", "render": "semmap.
 _OUTPUT = re.compile(r"(<!-- output: (?P<file>[^ ]+?) -->\n)(?P<body>.*?)(<!-- end output -->)", re.DOTALL)
 
 
+def checkout_commit(root: Path) -> str:
+    """The commit checked out at ``root`` (short hash), marked ``+changes`` when tracked files differ from it:
+    the provenance a measurement's table carries."""
+    import subprocess
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+
+    return git("rev-parse", "--short", "HEAD") + ("+changes" if git("status", "--porcelain", "--untracked-files=no")
+                                                   else "")
+
+
 def render(text: str, folder: Path) -> str:
     """``text`` with every table and output block regenerated from the file it names (relative to ``folder``)."""
     return render_configs(render_outputs(render_tables(text, folder), folder))
@@ -123,3 +135,31 @@ def _yaml(value) -> str:
     if isinstance(value, tuple):
         value = list(value)
     return json.dumps(value) if isinstance(value, (str, bool, list, type(None))) else repr(value)
+
+
+#: The detectors of the README's headline table, in its column order, and the poses' row names.
+HEADLINE_DETECTORS = ("oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
+_POSES = {"ground truth": "ground truth", "gt": "ground truth", "online": "estimated (`online`)",
+          "fgr_icp": "estimated (`fgr_icp`)"}
+
+
+def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame) -> pd.DataFrame:
+    """The README's results: mean OMQ per detector on the minirooms and the houses (active path), under ground-truth
+    and estimated poses, each row with the commit it was measured at.
+
+    ``omq`` is ``reports/detectors/omq.csv`` (every detector, ground truth and ``fgr_icp``), ``default_registration``
+    ``reports/detectors/default_registration.csv`` (the oracle and lift2d under ``online``, the default).
+    """
+    rows = []
+    for _, row in omq[omq["path"] == "active"].iterrows():
+        rows.append({"poses": _POSES[row["poses"]], "scenes": row["scenes"],
+                     **{d: row[d] for d in HEADLINE_DETECTORS}, "commit": row["commit"]})
+    online = default_registration[default_registration["registration"] == "online"]
+    for scenes, column in (("miniroom:1-5", "omq_miniroom"), ("house:1-5", "omq_house")):
+        by_detector = dict(zip(online["detector"], online[column]))
+        rows.append({"poses": _POSES["online"], "scenes": scenes, **{d: by_detector.get(d) for d in HEADLINE_DETECTORS},
+                     "commit": ", ".join(sorted(set(online["commit"])))})
+    order = {name: i for i, name in enumerate(dict.fromkeys(_POSES.values()))}
+    table = pd.DataFrame(rows)
+    return (table.sort_values("poses", key=lambda c: c.map(order), kind="stable")
+            .rename(columns={"lift2d": "lift2d (degraded renderer masks)"}).reset_index(drop=True))

@@ -43,3 +43,25 @@ def test_an_output_block_is_the_named_file_in_a_code_fence_and_a_missing_file_is
     with pytest.raises(InputError, match="gone.txt"):
         render("<!-- output: gone.txt -->\n<!-- end output -->\n", tmp_path)
 
+
+
+def test_the_headline_takes_the_active_path_rows_and_the_default_registration_with_their_commits():
+    import pandas as pd
+
+    from semmap.reports import HEADLINE_DETECTORS, headline_table
+
+    detectors = dict.fromkeys(HEADLINE_DETECTORS, 0.5)
+    omq = pd.DataFrame([{"poses": "ground truth", "path": "active", "scenes": "miniroom:1-5", **detectors,
+                         "commit": "aaa"},
+                        {"poses": "ground truth", "path": "explore", "scenes": "miniroom:1-5", **detectors,
+                         "commit": "bbb"},
+                        {"poses": "fgr_icp", "path": "active", "scenes": "miniroom:1-5", **detectors, "commit": "aaa"}])
+    default = pd.DataFrame([{"registration": "gt", "detector": "oracle", "omq_miniroom": 0.9, "omq_house": 0.8,
+                             "commit": "ccc"},
+                            {"registration": "online", "detector": "oracle", "omq_miniroom": 0.7, "omq_house": 0.4,
+                             "commit": "ccc"}])
+    table = headline_table(omq, default)
+    assert list(table["poses"]) == ["ground truth", "estimated (`online`)", "estimated (`online`)",
+                                    "estimated (`fgr_icp`)"]
+    assert list(table["commit"]) == ["aaa", "ccc", "ccc", "aaa"]
+    assert table.loc[1, "oracle"] == 0.7 and table.loc[2, "oracle"] == 0.4 and pd.isna(table.loc[1, "bev"])
