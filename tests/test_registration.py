@@ -93,21 +93,25 @@ def test_fgr_icp_best_keeps_the_better_fit_of_icp_from_fgr_and_from_the_prior(fr
 
     shift = np.eye(4)
     shift[:3, 3] = [0.03, 0.0, 0.0]   # FGR lands 3 cm off: inside every jump bound, so it seeds ICP
-    monkeypatch.setattr(variants, "fgr", lambda source, target, voxel, distance: target_pose[0] @ shift)
+    # FGR gives the frame's pose relative to the keyframe (frame 0)
+    monkeypatch.setattr(variants, "fgr", lambda *args, **kwargs: np.linalg.inv(keyframe[0]) @ target_pose[0] @ shift)
     # ICP stays where it starts; from FGR's pose it fits worse than from the prior
     monkeypatch.setattr(variants, "icp", lambda source, target, init, config: SimpleNamespace(
         transformation=init, fitness=0.5 if np.allclose(init, target_pose[0] @ shift) else 0.9, inlier_rmse=0.01))
     poses = {}
     for init in ("fgr", "best"):
         # without the odometry fusion, which would pull the kept pose towards the prior
-        registrar = make_registrar(RegistrationConfig(method="fgr_icp", fgr=FgrConfig(icp_init=init),
+        # keyframe bounds below any step: FGR runs on every frame
+        registrar = make_registrar(RegistrationConfig(method="fgr_icp",
+                                                      fgr=FgrConfig(icp_init=init, keyframe_m=1e-9, keyframe_deg=1e-9),
                                                       prior=PriorConfig(odometry_sigma_m=0.0, odometry_sigma_deg=0.0)))
         registrar.step(frames[0])
+        keyframe = [registrar.poses[0]]
         target_pose = [registrar._prior(frames[1])[0]]
         report = registrar.step(frames[1])
         poses[init] = (report.pose, report.fitness)
-    np.testing.assert_allclose(poses["fgr"][0], target_pose[0] @ shift)
-    np.testing.assert_allclose(poses["best"][0], target_pose[0])
+    np.testing.assert_allclose(poses["fgr"][0], target_pose[0] @ shift, atol=1e-12)
+    np.testing.assert_allclose(poses["best"][0], target_pose[0], atol=1e-12)
     assert poses["fgr"][1] == 0.5 and poses["best"][1] == 0.9
 
 
@@ -342,7 +346,7 @@ def test_icp_from_the_previous_pose_keeps_a_track_that_a_diverged_constant_veloc
             registrar.step(f)
         started["previous"] = registrar.poses[-1]
         monkeypatch.setattr(variants, "icp", fake_icp)
-        monkeypatch.setattr(variants, "fgr", lambda source, target, voxel, distance: None)   # FGR finds nothing
+        monkeypatch.setattr(variants, "fgr", lambda *args, **kwargs: None)   # FGR finds nothing
         reports[on] = registrar.step(blind[2])
         monkeypatch.undo()
     assert not reports[False].accepted and reports[False].fallback == "constant_velocity"

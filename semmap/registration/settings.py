@@ -204,10 +204,19 @@ class FgrConfig:
     icp_init: str = "best"
     #: ``fgr_seed`` voxel size: the report's 8e-5 in millimetre-scaled units is 8 cm.
     seed_voxel_size: float = 0.08
+    #: ``fgr`` and ``fgr_icp`` register by FGR onto the last keyframe (its FPFH computed once): a trusted frame
+    #: becomes a keyframe once the camera has moved this far (metres) from the last one ...
+    keyframe_m: float = 0.3
+    #: ... or turned this far (degrees). ``fgr_icp`` runs FGR only where a frame reaches these bounds from the
+    #: last keyframe, or where ICP from the prior fails the guard (relocalisation); ICP alone tracks the rest.
+    keyframe_deg: float = 15.0
 
     def __post_init__(self) -> None:
         if self.icp_init not in FGR_ICP_INITS:
             raise ValueError(f"registration.fgr.icp_init must be fgr or best, got {self.icp_init!r}")
+        for name in ("keyframe_m", "keyframe_deg"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"registration.fgr.{name} must be > 0, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)

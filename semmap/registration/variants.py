@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,15 +29,19 @@ def fpfh(pcd: o3d.geometry.PointCloud, voxel: float) -> reg.Feature:
     return reg.compute_fpfh_feature(pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100))
 
 
-def fgr(source, target, voxel: float, distance_voxels: float) -> np.ndarray | None:
+def fgr(source, target, voxel: float, distance_voxels: float, source_features: reg.Feature | None = None,
+        target_features: reg.Feature | None = None) -> np.ndarray | None:
     """Fast Global Registration of ``source`` onto ``target`` from FPFH correspondences (no initial guess).
 
-    None when FGR finds no usable correspondences (Open3D raises then).
+    The clouds' FPFH features are computed here unless given (a keyframe's are computed once). None when FGR finds
+    no usable correspondences (Open3D raises then).
     """
     option = reg.FastGlobalRegistrationOption(maximum_correspondence_distance=distance_voxels * voxel)
+    source_features = fpfh(source, voxel) if source_features is None else source_features
+    target_features = fpfh(target, voxel) if target_features is None else target_features
     try:
-        result = reg.registration_fgr_based_on_feature_matching(source, target, fpfh(source, voxel),
-                                                                fpfh(target, voxel), option)
+        result = reg.registration_fgr_based_on_feature_matching(source, target, source_features, target_features,
+                                                                option)
     except RuntimeError:
         return None
     return np.asarray(result.transformation)
@@ -205,14 +210,15 @@ class LocalMapRegistrar(Registrar):
     def _solve(self, source, target, prior):
         raise NotImplementedError
 
-    def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray):
-        """ICP from each start, and with ``icp.from_previous`` from the previous pose too; the best (``best_fit``)."""
+    def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray, also: list = ()):
+        """ICP from each start, and with ``icp.from_previous`` from the previous pose too; the best (``best_fit``) of
+        those and the results ``also`` (already run)."""
         bounds = None
         if self.config.icp.from_previous:
             bounds = (self.config.guard.max_jump_m, self.config.guard.max_jump_deg)
-            if not any(np.allclose(init, self.poses[-1]) for init in inits):
+            if not also and not any(np.allclose(init, self.poses[-1]) for init in inits):
                 inits = [*inits, self.poses[-1]]
-        return best_fit((icp(source, target, init, self.config) for init in inits), prior, bounds)
+        return best_fit([*also, *(icp(source, target, init, self.config) for init in inits)], prior, bounds)
 
     def _accepted(self, frame, pose, trusted):
         if trusted:
@@ -246,35 +252,92 @@ class Icp(LocalMapRegistrar):
         return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
 
 
-class Fgr(LocalMapRegistrar):
-    """FGR against the local map; the prior is only the guard's reference."""
+@dataclass(eq=False)
+class _Keyframe:
+    """A keyframe of the FGR variants: its world pose, its registration cloud (camera frame) and that cloud's FPFH."""
+
+    pose: np.ndarray
+    cloud: o3d.geometry.PointCloud
+    features: reg.Feature
+
+
+class KeyframeFgr(LocalMapRegistrar):
+    """The FGR variants' shared part: FGR of a frame onto the last keyframe, whose FPFH is computed once.
+
+    A trusted frame becomes the keyframe once the camera has moved ``fgr.keyframe_m`` or turned ``fgr.keyframe_deg``
+    from the last one. A frame's own FPFH is computed at most once too, and reused if it becomes the keyframe.
+    """
+
+    def __init__(self, config: RegistrationSettings):
+        super().__init__(config)
+        self._keyframe: _Keyframe | None = None
+        self._features: reg.Feature | None = None   # the current frame's FPFH, once computed
+
+    def _far_from_keyframe(self, pose: np.ndarray) -> bool:
+        moved_m, moved_deg = pose_difference(self._keyframe.pose, pose)
+        return moved_m >= self.config.fgr.keyframe_m or moved_deg >= self.config.fgr.keyframe_deg
+
+    def _global(self, source: o3d.geometry.PointCloud) -> np.ndarray | None:
+        """The frame's world pose by FGR onto the last keyframe; None when there is none or FGR finds nothing."""
+        if self._keyframe is None:
+            return None
+        voxel = self.config.clouds.voxel_size
+        if self._features is None:
+            self._features = fpfh(source, voxel)
+        relative = fgr(source, self._keyframe.cloud, voxel, self.config.fgr.distance_voxels,
+                       source_features=self._features, target_features=self._keyframe.features)
+        return None if relative is None else self._keyframe.pose @ relative
+
+    def _accepted(self, frame, pose, trusted):
+        if self._source is None:
+            self._source = frame_cloud(frame, self.config.clouds)
+        if (trusted and len(self._source.points) >= MIN_POINTS
+                and (self._keyframe is None or self._far_from_keyframe(pose))):
+            features = self._features if self._features is not None else fpfh(self._source,
+                                                                                self.config.clouds.voxel_size)
+            self._keyframe = _Keyframe(np.asarray(pose, float).copy(), self._source, features)
+        self._features = None
+        super()._accepted(frame, pose, trusted)
+
+
+class Fgr(KeyframeFgr):
+    """FGR of each frame onto the last keyframe; the prior is only the guard's reference, the local map its fit's."""
 
     def _solve(self, source, target, prior):
-        pose = fgr(source, target, self.config.clouds.voxel_size, self.config.fgr.distance_voxels)
+        pose = self._global(source)
         return None if pose is None else (pose, *evaluate(source, target, pose, self.config.clouds))
 
 
-class FgrIcp(LocalMapRegistrar):
-    """FGR, then ICP refinement from FGR's result (when it lands near the prior) and from the prior.
+class FgrIcp(KeyframeFgr):
+    """ICP against the local map from the prior; FGR onto the last keyframe where it is needed, seeding ICP too.
 
-    ``fgr.icp_init=best`` (the default) keeps the better-fitting of the two; ``fgr`` starts from the prior only
-    when FGR's result is unusable. ``icp.from_previous`` adds a start at the previous pose and prefers the results
-    inside the guard's jump bounds.
+    FGR runs where the prior reaches a new keyframe's bounds from the last keyframe, after a refused step, and
+    when ICP from the prior alone would fail the guard's fitness or RMSE (relocalisation). ``fgr.icp_init=best``
+    (the default) then keeps the better-fitting of ICP from FGR's result (when it lands inside the guard's jump
+    bounds) and from the prior; ``fgr`` starts from the prior only when FGR's result is unusable.
+    ``icp.from_previous`` adds a start at the previous pose and prefers the results inside the jump bounds.
     """
 
     def _solve(self, source, target, prior):
-        coarse = fgr(source, target, self.config.clouds.voxel_size, self.config.fgr.distance_voxels)
-        inits = []
-        if coarse is not None:
-            jump_m, jump_deg = pose_difference(prior, coarse)
-            if jump_m <= self.config.guard.max_jump_m and jump_deg <= self.config.guard.max_jump_deg:
-                inits.append(coarse)
+        refused = bool(self.reports) and not self.reports[-1].accepted
+        due = self._keyframe is not None and (refused or self._far_from_keyframe(prior))
+        inits = [coarse] if due and (coarse := self._usable(self._global(source), prior)) is not None else []
         if not inits or self.config.fgr.icp_init == "best":
             inits.append(prior)
         result = self._best_icp(source, target, inits, prior)
-        if result is None:
+        guard = self.config.guard
+        if not due and (result is None or result.fitness < guard.min_fitness or result.inlier_rmse > guard.max_rmse):
+            coarse = self._usable(self._global(source), prior)   # relocalise
+            if coarse is not None:
+                result = self._best_icp(source, target, [coarse], prior, also=[result])
+        return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
+
+    def _usable(self, coarse: np.ndarray | None, prior: np.ndarray) -> np.ndarray | None:
+        """FGR's pose if it lands inside the guard's jump bounds of the prior, else None."""
+        if coarse is None:
             return None
-        return np.asarray(result.transformation), result.fitness, result.inlier_rmse
+        jump_m, jump_deg = pose_difference(prior, coarse)
+        return coarse if jump_m <= self.config.guard.max_jump_m and jump_deg <= self.config.guard.max_jump_deg else None
 
 
 class FgrSeed(Registrar):
