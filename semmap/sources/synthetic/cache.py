@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 #: Deflate level of the cached frames: level 1 writes a 640x480 frame in a third of the time level 6 takes
 #: (numpy's ``savez_compressed``) for a few per cent more bytes.
 COMPRESS_LEVEL = 1
-#: The files whose code decides a rendered frame: every module of this package.
+#: The files whose code decides a rendered frame: every module of this package and its subpackages (``shapes``).
 _PACKAGE = Path(__file__).resolve().parent
 
 
@@ -52,8 +52,8 @@ class FrameCacheConfig:
 def code_digest() -> str:
     """A digest of the synthetic package's source files (the renderer's version, as the code is)."""
     digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.glob("*.py")):
-        digest.update(path.name.encode())
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(path.relative_to(_PACKAGE).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
