@@ -8,8 +8,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from semmap.io.benchbot import DEFAULT_CLASS_LIST
-from semmap.sources.synthetic.shapes import (CLASSES, CLUTTER_KINDS, SUPPORT_KINDS, Mesh, clutter_mesh, object_mesh,
-                                             support_mesh, typical_extent)
+from semmap.sources.synthetic.shapes import (CLASSES, CLUTTER_KINDS, SUPPORT_KINDS, clutter_mesh, object_mesh,
+                                             support_mesh)
+from semmap.sources.synthetic.shapes.primitives import Mesh
+from semmap.sources.synthetic.shapes.sizes import typical_extent
 
 #: Extents from a 1.6 cm cube to a 2.3 m bed, flat, thin and long ones included.
 ODD_EXTENTS = {

@@ -34,7 +34,7 @@ from functools import lru_cache
 import numpy as np
 
 from semmap.io.benchbot import DEFAULT_CLASS_LIST
-from semmap.sources.synthetic.shapes import typical_extent
+from semmap.sources.synthetic.shapes.sizes import typical_extent
 from semmap.types import Environment, GroundTruthMap
 
 FURNITURE = ("chair", "table", "couch", "bed", "toilet", "refrigerator", "oven", "sink", "tv", "potted plant",
@@ -78,7 +78,7 @@ class RandomRoomConfig:
     #: Share of objects that take the box of a random BenchBot ground-truth object of their class (its extent
     #: jittered by ``benchbot_size_jitter`` per axis, its footprint turned by 90 degrees half of the time, and its
     #: group flag: BenchBot labels 29 of its 38 books as stacks or rows) instead of a draw from the catalogue's
-    #: ranges (``shapes.typical_extent``), which cover only half of BenchBot's boxes. 0: version 4's draws.
+    #: ranges (``shapes.sizes.typical_extent``), which cover only half of BenchBot's boxes. 0: version 4's draws.
     benchbot_size_share: float = 0.5
     benchbot_size_jitter: float = 0.15
     #: Share of small objects that go into ``clusters`` (two or three, drawn per room) instead of being spread: each

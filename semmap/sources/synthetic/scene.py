@@ -24,7 +24,8 @@ import numpy as np
 
 from semmap.evaluation.omq import ClassVocabulary
 from semmap.io.benchbot import DEFAULT_CLASS_LIST
-from semmap.sources.synthetic.shapes import CLUTTER_KINDS, Mesh, clutter_mesh, object_mesh, support_mesh
+from semmap.sources.synthetic.shapes import CLUTTER_KINDS, clutter_mesh, object_mesh, support_mesh
+from semmap.sources.synthetic.shapes.primitives import Mesh
 from semmap.types import GroundTruthMap
 
 log = logging.getLogger(__name__)
