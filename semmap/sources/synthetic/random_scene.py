@@ -78,7 +78,8 @@ class RandomRoomConfig:
     #: Share of objects that take the box of a random BenchBot ground-truth object of their class (its extent
     #: jittered by ``benchbot_size_jitter`` per axis, its footprint turned by 90 degrees half of the time, and its
     #: group flag: BenchBot labels 29 of its 38 books as stacks or rows) instead of a draw from the catalogue's
-    #: ranges (``shapes.sizes.typical_extent``), which cover only half of BenchBot's boxes. 0: version 4's draws.
+    #: ranges (``shapes.sizes.typical_extent``), which miss many of BenchBot's boxes (reports/training.md counts
+    #: them). 0: version 4's draws.
     benchbot_size_share: float = 0.5
     benchbot_size_jitter: float = 0.15
     #: Share of small objects that go into ``clusters`` (two or three, drawn per room) instead of being spread: each

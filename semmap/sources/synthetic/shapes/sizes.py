@@ -1,15 +1,17 @@
-"""Size tables: plausible full extents per RVSU class, for objects of random rooms that are not given a box."""
+"""Size tables: plausible full extents per RVSU class, for objects of random rooms that are not given a box.
+
+Twins take every box from their BenchBot ground truth; random rooms draw a class's box from these ranges or,
+for a share of their objects, from BenchBot's own (``random_scene.RandomRoomConfig.benchbot_size_share``); how
+many of BenchBot's boxes the ranges cover is counted in ``reports/training.md``.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Plausible (min, max) full extents (depth, width, height) per class, front at +x, from BenchBot's maps and
-#: catalogue furniture; some classes have two variants (open / closed laptop, standing / sitting person, chair /
-#: stool, dining / coffee table, whole toilet / bowl only). Widened on 2026-12-14 towards the per-class sizes in
-#: BenchBot's ground truths (chairs and toilets lower, tables 0.3-0.92 m, TVs and bottles smaller), they still
-#: hold only 170 of its 340 single objects' boxes (footprint turned either way), so version 5 of the random
-#: layouts takes half of its boxes from BenchBot's own (``random_scene.benchbot_size_share``).
+#: Plausible (min, max) full extents (depth, width, height) per class, front at +x, following the per-class sizes
+#: of BenchBot's ground truths and catalogue furniture; some classes have two variants (open / closed laptop,
+#: standing / sitting person, chair / stool, dining / coffee table, whole toilet / bowl only).
 _TYPICAL: dict[str, tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...]] = {
     "bottle": (((0.06, 0.06, 0.13), (0.11, 0.11, 0.4)),),
     "cup": (((0.07, 0.07, 0.08), (0.1, 0.1, 0.12)), ((0.1, 0.07, 0.08), (0.13, 0.1, 0.12))),
