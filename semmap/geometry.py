@@ -1,4 +1,4 @@
-"""Point-cloud geometry shared by the stages: back-projection, transforms, voxel down-sampling.
+"""Point-cloud geometry shared by the stages: back-projection, transforms, voxel down-sampling, voxel keys.
 
 Back-projection is the student report's equations 1-3 in semmap's optical convention: pixel (u, v) with
 z-depth d becomes the camera point ``((u - cx) d / fx, (v - cy) d / fy, d)``, then ``T_world_camera`` maps it
@@ -12,6 +12,11 @@ import numpy as np
 import open3d as o3d
 
 from semmap.types import Frame
+
+#: Bits per axis of a packed voxel key; cells must lie within +-2^20 voxels of the origin (+-21 km at 2 cm).
+KEY_BITS = 21
+_KEY_OFFSET = 1 << (KEY_BITS - 1)
+_KEY_MASK = (1 << KEY_BITS) - 1
 
 
 def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float = np.inf,
@@ -79,3 +84,23 @@ def voxel_downsample(points: np.ndarray, colors: np.ndarray, voxel: float) -> tu
     pcd.colors = o3d.utility.Vector3dVector(colors)
     down = pcd.voxel_down_sample(voxel)
     return np.asarray(down.points), np.asarray(down.colors)
+
+
+def pack_cells(cells: np.ndarray) -> np.ndarray:
+    """One non-negative int64 key per integer voxel cell (N, 3), ``KEY_BITS`` bits per axis; ValueError out of range."""
+    if len(cells) and (cells.min() < -_KEY_OFFSET or cells.max() >= _KEY_OFFSET):
+        raise ValueError(f"voxel cells beyond +-2^{KEY_BITS - 1} of the origin cannot be keyed; "
+                         "are the poses in metres?")
+    cells = cells.astype(np.int64)
+    cells += _KEY_OFFSET
+    keys = cells[:, 0] << (2 * KEY_BITS)
+    keys |= cells[:, 1] << KEY_BITS
+    keys |= cells[:, 2]
+    return keys
+
+
+def unpack_cells(keys: np.ndarray) -> np.ndarray:
+    """Integer voxel cells (N, 3) of packed keys (the inverse of ``pack_cells``)."""
+    keys = np.asarray(keys, np.int64)
+    cells = np.stack([(keys >> (2 * KEY_BITS)) & _KEY_MASK, (keys >> KEY_BITS) & _KEY_MASK, keys & _KEY_MASK], axis=1)
+    return cells - _KEY_OFFSET

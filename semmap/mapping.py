@@ -31,15 +31,12 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from semmap.geometry import back_project
+from semmap.geometry import back_project, pack_cells
 from semmap.io.files import atomic_write
 from semmap.types import Frame, check_rigid
 
 log = logging.getLogger(__name__)
 
-#: Bits per axis of a packed voxel key; cells must lie within +-2^20 voxels of the origin (+-21 km at 2 cm).
-KEY_BITS = 21
-_KEY_OFFSET = 1 << (KEY_BITS - 1)
 _CPU = o3d.core.Device("CPU:0")
 #: TSDF voxels per block side, and blocks allocated up front (10 MB; the block hash map grows as needed).
 TSDF_BLOCK_RESOLUTION = 8
@@ -327,19 +324,6 @@ class WorldMap:
         if mesh is not None:
             atomic_write(mesh_path, lambda tmp: _o3d_write(o3d.io.write_triangle_mesh, tmp, mesh, mesh_path))
         log.info("saved a map of %d points from %d frames to %s", len(cloud.points), self._frames, path_ply)
-
-
-def pack_cells(cells: np.ndarray) -> np.ndarray:
-    """One non-negative int64 key per integer voxel cell (N, 3), ``KEY_BITS`` bits per axis; ValueError out of range."""
-    if len(cells) and (cells.min() < -_KEY_OFFSET or cells.max() >= _KEY_OFFSET):
-        raise ValueError(f"voxel cells beyond +-2^{KEY_BITS - 1} of the origin cannot be keyed; "
-                         "are the poses in metres?")
-    cells = cells.astype(np.int64)
-    cells += _KEY_OFFSET
-    keys = cells[:, 0] << (2 * KEY_BITS)
-    keys |= cells[:, 1] << KEY_BITS
-    keys |= cells[:, 2]
-    return keys
 
 
 def _o3d_write(writer: Callable[[str, object], bool], tmp: str, geometry: object, path: Path) -> None:

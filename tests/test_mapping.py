@@ -9,8 +9,8 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from semmap.geometry import back_project, lift_mask
-from semmap.mapping import MappingConfig, VoxelIndex, WorldMap, pack_cells
+from semmap.geometry import back_project, lift_mask, pack_cells
+from semmap.mapping import MappingConfig, VoxelIndex, WorldMap
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import NoiseConfig, Renderer, SensorConfig

@@ -14,12 +14,8 @@ import numpy as np
 
 from semmap.arrays import sorted_unique, union_sorted
 from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points, rest_on_supports
-from semmap.geometry import lift_mask
-from semmap.mapping import KEY_BITS, pack_cells
+from semmap.geometry import KEY_BITS, lift_mask, pack_cells, unpack_cells
 from semmap.types import Frame
-
-_OFFSET = 1 << (KEY_BITS - 1)
-_MASK = (1 << KEY_BITS) - 1
 
 
 @dataclass
@@ -37,13 +33,6 @@ class FusedObject:
         self.coarse = union_sorted(self.coarse, coarse)
         self.scores = self.scores + scores
         self.observations += observations
-
-
-def unpack_cells(keys: np.ndarray) -> np.ndarray:
-    """Integer voxel cells (N, 3) of packed keys (the inverse of ``semmap.mapping.pack_cells``)."""
-    keys = np.asarray(keys, np.int64)
-    cells = np.stack([(keys >> (2 * KEY_BITS)) & _MASK, (keys >> KEY_BITS) & _MASK, keys & _MASK], axis=1)
-    return cells - _OFFSET
 
 
 def labelled_instances(ids: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
