@@ -24,6 +24,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from semmap.config import compose_config
+from semmap.detection import DETECTORS as REGISTERED
 from semmap.detection import make_detector
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.mapping import WorldMap
@@ -35,7 +36,8 @@ log = logging.getLogger("bench_detection")
 
 #: The issue's bound on a detector's inference per map, seconds.
 MAX_SECONDS = 2.0
-DETECTORS = ("oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
+#: Every detector that finds objects (the registry's, ``none`` aside).
+DETECTORS = tuple(name for name in REGISTERED if name != "none")
 DEFAULTS = ("scene=house_5", "path=explore", "path.max_frames=1000")
 
 

@@ -14,9 +14,9 @@ import argparse
 import json
 import logging
 
-from semmap.detection.priors import TRAINING_SEEDS, count_training_classes, training_counts_path
+from semmap.detection.priors import TRAINING_SEEDS, training_counts_path
 from semmap.io.files import atomic_write_text
-from semmap.sources.synthetic.random_scene import LAYOUT_VERSION
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, class_counts
 
 log = logging.getLogger("count_training_classes")
 
@@ -24,7 +24,7 @@ log = logging.getLogger("count_training_classes")
 def main(argv: list[str] | None = None) -> int:
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    counts = count_training_classes()
+    counts = class_counts(TRAINING_SEEDS)
     doc = {"layout_version": LAYOUT_VERSION, "seeds": [TRAINING_SEEDS.start, TRAINING_SEEDS.stop - 1],
            "counts": counts}
     path = training_counts_path()

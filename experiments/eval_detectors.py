@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from semmap.app import launch
+from semmap.detection import DETECTORS as REGISTERED
 from semmap.evaluation.omq import box_overlaps, loss_breakdown
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
@@ -48,7 +49,8 @@ from semmap.tables import collect_runs, markdown
 
 log = logging.getLogger("eval_detectors")
 SCENES = [f"miniroom_{i}" for i in range(1, 6)] + [f"house_{i}" for i in range(1, 6)]
-DETECTORS = ["oracle", "lift2d", "geometric", "bev", "votenet", "ensemble"]
+#: Every detector that finds objects (the registry's, ``none`` aside).
+DETECTORS = [name for name in REGISTERED if name != "none"]
 #: OMQ each detector should reach (issue 5), averaged over a scene family with ground-truth poses; for the
 #: learned 3D detectors (and the ensemble of bev and geometric) the target is for the best of them.
 TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45, "ensemble": 0.45}

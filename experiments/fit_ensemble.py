@@ -26,9 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train_detector import add_room_arguments, budgeted, load_room, start_run  # noqa: E402  (not a package)
 from train_geometric import layout_text  # noqa: E402
 
-from semmap.detection import DetectorConfig, make_detector  # noqa: E402
+from semmap.detection import ENSEMBLE_MEMBERS, DetectorConfig, make_detector  # noqa: E402
 from semmap.detection.base import OBJECT_CLASSES  # noqa: E402
-from semmap.detection.ensemble import MEMBERS, bundled_weights_path, route  # noqa: E402
+from semmap.detection.ensemble import bundled_weights_path, route  # noqa: E402
 from semmap.evaluation.omq import score_map  # noqa: E402
 from semmap.io.files import atomic_write_text  # noqa: E402
 
@@ -130,7 +130,7 @@ All members together took {np.mean(seconds):.2f} s a map on average, {np.max(sec
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_room_arguments(parser, bundled_weights_path())
-    parser.add_argument("--members", nargs="+", default=["bev", "geometric"], choices=MEMBERS)
+    parser.add_argument("--members", nargs="+", default=["bev", "geometric"], choices=ENSEMBLE_MEMBERS)
     parser.add_argument("--train-seed", type=int, default=0, help="seeds torch and numpy (no training here)")
     parser.add_argument("--no-progress", action="store_true")
     args, command, _, _ = start_run(parser, argv, "fit_ensemble.py")

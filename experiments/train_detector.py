@@ -42,9 +42,11 @@ import torch
 from scipy.optimize import minimize
 from tqdm import tqdm
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, finalise
-from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevModel, BevNet, Detections, bundled_weights_path,
-                                  detect_objects, encode_targets, make_grid, rasterise, raw_scores)
+from semmap.detection import DetectorConfig
+from semmap.detection.base import OBJECT_CLASSES, finalise
+from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevDetector, BevModel, BevNet, Detections,
+                                  bundled_weights_path, detect_objects, encode_targets, make_grid, rasterise,
+                                  raw_scores)
 from semmap.evaluation.omq import score_map
 from semmap.sources.synthetic.random_scene import parse_room_config, random_ground_truth
 from semmap.types import GroundTruthMap
@@ -148,7 +150,8 @@ def room_detections(model: BevModel, room: Room, threshold: float) -> Detections
 
 def omq_of(room: Room, det: Detections, probs: np.ndarray):
     """OMQ's scores of one room's detections with the given (N, 30) class probabilities."""
-    return score_map(room.gt, finalise(DetectorConfig(name="bev"), det.centroids, det.extents, probs))
+    return score_map(room.gt, finalise(DetectorConfig(name="bev"), det.centroids, det.extents, probs,
+                                         fitted_prior=BevDetector.fitted_prior))
 
 
 def omq_targets(room: Room, det: Detections) -> np.ndarray:

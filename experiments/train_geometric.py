@@ -124,8 +124,9 @@ def collect(seeds: list[int], args, desc: str) -> list[Room]:
 
 def held_out_omq(rooms: list[Room], clf, layout: RandomRoomConfig) -> dict:
     """OMQ of ``detect``'s output (selection included) on the held-out random rooms, summed over rooms."""
-    from semmap.detection.base import DetectorConfig, finalise
-    from semmap.detection.geometric import Segmentation, select_candidates
+    from semmap.detection import DetectorConfig
+    from semmap.detection.base import finalise
+    from semmap.detection.geometric import GeometricDetector, Segmentation, select_candidates
     from semmap.evaluation.omq import ClassVocabulary, score_map
 
     omqs, tp, fp, fn = [], 0, 0, 0
@@ -136,7 +137,7 @@ def held_out_omq(rooms: list[Room], clf, layout: RandomRoomConfig) -> dict:
                            room.parent, room.role)
         keep = select_candidates(seg, 1.0 - probs[:, -1])
         omap = finalise(DetectorConfig(name="geometric"), room.centroids[keep], room.extents[keep],
-                        probs[keep, :len(OBJECT_CLASSES)])
+                        probs[keep, :len(OBJECT_CLASSES)], fitted_prior=GeometricDetector.fitted_prior)
         score = score_map(gt, omap, ClassVocabulary.from_ground_truths([gt]))
         omqs.append(score.omq)
         tp, fp, fn = tp + score.tp, fp + score.fp, fn + score.fn

@@ -56,7 +56,8 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig
+from semmap.detection import DetectorConfig
+from semmap.detection.base import OBJECT_CLASSES
 from semmap.detection.bev import BevCalibration, Detections
 from semmap.detection.votenet import (N_POINTS, SA_LAYERS, VoteNet, VoteNetModel, bundled_weights_path,
                                       detect_objects, object_points, prepare, raw_scores)

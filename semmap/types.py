@@ -89,7 +89,8 @@ class Frame:
 
     ``depth`` is z-depth in metres with 0 marking an invalid pixel. ``pose_gt`` and ``pose_odom`` are
     camera-to-world (``T_world_camera``); either may be missing. ``instance_ids`` and ``class_ids`` exist
-    only for synthetic frames (0 = no object).
+    only for synthetic frames (0 = no object). ``boxes_2d`` are a 2D detector's boxes on this image, (N, 5)
+    ``x1 y1 width height score`` in 0-based pixels, where the recording comes with them (the TUM cabinet's).
     """
 
     index: int
@@ -101,6 +102,7 @@ class Frame:
     pose_odom: np.ndarray | None = None
     instance_ids: np.ndarray | None = None
     class_ids: np.ndarray | None = None
+    boxes_2d: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         size = (self.intrinsics.height, self.intrinsics.width)
@@ -117,6 +119,9 @@ class Frame:
             mask = getattr(self, name)
             if mask is not None and mask.shape != size:
                 raise InputError(f"expected shape {size}, got {mask.shape}", field=name)
+        if self.boxes_2d is not None and (self.boxes_2d.ndim != 2 or self.boxes_2d.shape[1] != 5):
+            raise InputError(f"expected shape (N, 5) (x1 y1 width height score), got {self.boxes_2d.shape}",
+                             field="boxes_2d")
         for name in ("pose_gt", "pose_odom"):
             pose = getattr(self, name)
             if pose is not None:

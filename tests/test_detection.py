@@ -293,15 +293,44 @@ def test_calibrated_rows_never_exceed_one_and_keep_the_ranking_of_classes(rng):
 
 
 def test_tum_yolo_boxes_refuse_frames_that_are_not_the_tum_cabinets(twin):
-    """The bundled YOLO boxes are read by frame index; on a twin's frame they would be the cabinet's boxes on
-    another image, so the provider refuses it, naming the field."""
+    """The YOLO boxes come with the TUM cabinet's frames; a twin's frames carry none, so the provider refuses
+    them, naming the field."""
     frames, _ = twin
     detector = make_detector(DetectorConfig(name="lift2d", mask_provider="tum_yolo"))
-    with pytest.raises(InputError, match="not the TUM cabinet's keyframe 0") as err:
+    with pytest.raises(InputError, match="frame 0 carries no 2D boxes") as err:
         detector.check(frames[0])
     assert err.value.field == "detector.mask_provider"
-    with pytest.raises(InputError, match="keyframe 3"):
+    with pytest.raises(InputError, match="frame 3 carries no 2D boxes"):
         detector.observe(frames[3], frames[3].pose_gt)
+
+
+def test_tum_yolo_reads_the_boxes_of_the_sequence_the_run_reads_not_the_bundled_ones(tmp_path):
+    """A copy of the cabinet whose keyframe 0 has one box of its own: the provider's masks follow the copy."""
+    import shutil
+
+    from semmap.detection.lift2d import load_provider
+    from semmap.sources.tum import YOLO_FILE, bundled_tum_cabinet_dir, load_tum_sequence
+
+    root = tmp_path / "cabinet"
+    shutil.copytree(bundled_tum_cabinet_dir(), root)
+    (root / YOLO_FILE.format(index=0)).write_text("101 51 40 30 0.9\n")   # 1-based, as the files give them
+    frame = load_tum_sequence(root).frame(0)
+    np.testing.assert_array_equal(frame.boxes_2d, [[100, 50, 40, 30, 0.9]])
+    segments = load_provider("tum_yolo", DetectorConfig(name="lift2d"))(frame)
+    assert len(segments) == 1
+    rows, cols = np.nonzero(segments[0].mask)
+    assert rows.min() >= 50 and rows.max() < 80 and cols.min() >= 100 and cols.max() < 140
+    bundled = load_tum_sequence(bundled_tum_cabinet_dir()).frame(0).boxes_2d
+    assert len(bundled) and not np.array_equal(bundled, frame.boxes_2d)
+
+
+def test_an_unknown_detector_or_mask_provider_lists_the_known_ones():
+    with pytest.raises(InputError, match="known: none, oracle, lift2d, geometric, bev, votenet, ensemble") as err:
+        DetectorConfig(name="votenet3000")
+    assert err.value.field == "detector.name"
+    with pytest.raises(InputError, match="known: renderer, tum_yolo") as err:
+        DetectorConfig(name="lift2d", mask_provider="yolo")
+    assert err.value.field == "detector.mask_provider"
 
 
 def test_bundled_lift2d_calibration_is_committed_and_lift2d_uses_it():

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from semmap.detection import make_detector
-from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig
+from semmap.detection import DetectorConfig
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.bev import (CELL, CHANNELS, FLIPS, N_SLICES, BevDetector, BevModel, Grid,
                                   bundled_weights_path, decode, encode_targets, floor_height, make_grid, nms_3d,
                                   rasterise, unflip)

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from semmap.detection import make_detector, model_files
-from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig
+from semmap.detection import ENSEMBLE_MEMBERS, make_detector, model_files
+from semmap.detection import DetectorConfig
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.ensemble import EnsembleDetector, bundled_weights_path, load_routing, route
 from semmap.errors import InputError
 from semmap.types import ObjectMap
@@ -48,16 +49,16 @@ def test_a_routing_file_that_misses_a_class_or_names_an_unknown_one_names_the_fi
     path = tmp_path / "routing.json"
     path.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="routing") as err:
-        load_routing(path)
+        load_routing(path, ENSEMBLE_MEMBERS)
     assert str(path) in str(err.value) and what in str(err.value)
     with pytest.raises(InputError, match="detector.weights"):
-        load_routing(tmp_path / "missing.json")
+        load_routing(tmp_path / "missing.json", ENSEMBLE_MEMBERS)
 
 
 def test_the_bundled_routing_is_committed_with_its_note_and_uses_bev_and_geometric():
     path = bundled_weights_path()
     assert path.with_suffix(".md").exists()
-    used = set(load_routing().values())
+    used = set(load_routing("", ENSEMBLE_MEMBERS).values())
     assert used == {"bev", "geometric"}
     detector = make_detector(DetectorConfig(name="ensemble"))
     assert isinstance(detector, EnsembleDetector) and set(detector.members) == used

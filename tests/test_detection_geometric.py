@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig
+from semmap.detection import DetectorConfig
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.geometric import (ABOVE, BELOW, CLASSIFIER_LABELS, FEATURE_NAMES, WHOLE, GeometricClassifier,
                                         GeometricDetector, Segmentation, bundled_weights_path, segment,
                                         select_candidates, split_cluster)

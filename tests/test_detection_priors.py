@@ -9,12 +9,12 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from semmap.detection import DetectorConfig
+from semmap.detection import REGISTRY, DetectorConfig
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, finalise
-from semmap.detection.priors import (SMOOTHING, TRAINING_SEEDS, apply_class_prior, benchbot_prior,
-                                     count_training_classes, shift_prior, training_counts_path, training_prior)
+from semmap.detection.priors import (SMOOTHING, TRAINING_SEEDS, apply_class_prior, benchbot_prior, shift_prior,
+                                     training_counts_path, training_prior)
 from semmap.io.benchbot import load_ground_truths
-from semmap.sources.synthetic.random_scene import LAYOUT_VERSION
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, class_counts
 
 CHAIR, CAKE = OBJECT_CLASSES.index("chair"), OBJECT_CLASSES.index("cake")
 
@@ -50,7 +50,7 @@ def test_bundled_training_counts_are_those_of_the_training_layouts():
     doc = json.loads(training_counts_path().read_text())
     assert doc["layout_version"] == LAYOUT_VERSION, "rerun experiments/count_training_classes.py"
     assert doc["seeds"] == [TRAINING_SEEDS.start, TRAINING_SEEDS.stop - 1]
-    assert doc["counts"] == count_training_classes()
+    assert doc["counts"] == class_counts(TRAINING_SEEDS)
     assert training_prior().shape == (len(OBJECT_CLASSES),)
 
 
@@ -58,15 +58,17 @@ def test_finalise_moves_calibrated_probabilities_to_the_benchbot_prior_and_one_h
     scores = np.zeros((1, len(OBJECT_CLASSES)))
     scores[0, [CHAIR, CAKE]] = [0.35, 0.45]   # cake on top under the training rooms' prior
     boxes = np.zeros((1, 3)), np.ones((1, 3))
-    plain = finalise(DetectorConfig(name="geometric", labels="scores"), *boxes, scores)
+    fitted = REGISTRY["geometric"].fitted_prior
+    plain = finalise(DetectorConfig(name="geometric", labels="scores"), *boxes, scores, fitted_prior=fitted)
     shifted = finalise(DetectorConfig(name="geometric", labels="scores", class_prior="benchbot",
-                                      class_prior_exclude="miniroom:1"), *boxes, scores)
+                                      class_prior_exclude="miniroom:1"), *boxes, scores, fitted_prior=fitted)
     assert CLASS_LIST[plain.label_probs[0].argmax()] == "cake"
     assert CLASS_LIST[shifted.label_probs[0].argmax()] == "chair"   # BenchBot has chairs, no cakes
     assert shifted.label_probs[0].sum() == pytest.approx(0.8)
     np.testing.assert_allclose(shifted.label_probs[0, :len(OBJECT_CLASSES)],
-                               apply_class_prior(scores, "benchbot", "geometric", "miniroom:1")[0])
-    one_hot = finalise(DetectorConfig(name="geometric", labels="one_hot", class_prior="benchbot"), *boxes, scores)
+                               apply_class_prior(scores, "benchbot", "training", "miniroom:1")[0])
+    one_hot = finalise(DetectorConfig(name="geometric", labels="one_hot", class_prior="benchbot"), *boxes, scores,
+                       fitted_prior=fitted)
     assert CLASS_LIST[one_hot.label_probs[0].argmax()] == "chair"
 
 
@@ -76,10 +78,10 @@ def test_each_detector_is_shifted_from_the_prior_it_was_fitted_under():
     probs = np.full((2, len(OBJECT_CLASSES)), 0.02)
     flat = np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
     for detector in ("lift2d", "votenet", "oracle"):
-        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", detector),
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", REGISTRY[detector].fitted_prior),
                                    shift_prior(probs, benchbot_prior(), flat))
     for detector in ("geometric", "bev"):
-        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", detector),
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", REGISTRY[detector].fitted_prior),
                                    shift_prior(probs, benchbot_prior(), training_prior()))
     assert not np.allclose(training_prior(), flat)
 

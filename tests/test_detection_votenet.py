@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig
+from semmap.detection import DetectorConfig
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.votenet import (HEAD_OUTPUTS, MAX_HEIGHT, MIN_HEIGHT, N_FEATURES, N_POINTS, N_PROPOSALS, SEEDS,
                                       VoteNet, VoteNetDetector, VoteNetModel, ball_query, bundled_weights_path, decode,
                                       farthest_point_sample, object_points, prepare)

@@ -11,26 +11,21 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from semmap.io.benchbot import DEFAULT_CLASS_LIST
+from semmap.detection.classes import CLASS_LIST, OBJECT_CLASSES
+from semmap.detection.priors import CLASS_PRIORS, apply_class_prior
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
 
-#: The classes a detector scores, background last (the order of BenchBot's ``DEFAULT_CLASS_LIST``).
-CLASS_LIST: tuple[str, ...] = DEFAULT_CLASS_LIST
-#: The 30 object classes (``CLASS_LIST`` without background).
-OBJECT_CLASSES: tuple[str, ...] = tuple(c for c in CLASS_LIST if c != "background")
-#: The challenge classes a 10-class SUN RGB-D detector (the report's VoteNet) knows.
-SUNRGBD_CLASSES: tuple[str, ...] = ("bed", "table", "couch", "chair", "toilet")
-
-DETECTORS = ("none", "oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
 LABEL_MODES = ("calibrated", "scores", "one_hot")
-#: ``detector.class_prior`` values (``semmap.detection.priors``).
-CLASS_PRIORS = ("none", "benchbot")
 
 
 @dataclass(frozen=True)
@@ -48,10 +43,14 @@ class MaskNoiseConfig:
 
 
 @dataclass(frozen=True)
-class DetectorConfig:
-    """Which detector runs, the classes it may report and how its class scores become probabilities."""
+class DetectorSettings:
+    """Which detector runs, the classes it may report and how its class scores become probabilities.
 
-    #: One of ``DETECTORS`` (``none`` writes an empty map).
+    Runs build ``semmap.detection.DetectorConfig``, which adds the check of ``name`` against the registry of
+    detectors; the detectors themselves read these settings only, so that the registry may import them.
+    """
+
+    #: One of ``semmap.detection.DETECTORS`` (``none`` writes an empty map).
     name: str = "oracle"
     #: Classes the detector may report; empty = all 30. Others are dropped (the report's VoteNet knew 5).
     classes: list[str] = field(default_factory=list)
@@ -100,8 +99,6 @@ class DetectorConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.name not in DETECTORS:
-            raise ValueError(f"detector.name must be one of {DETECTORS}, got {self.name!r}")
         if self.labels not in LABEL_MODES:
             raise ValueError(f"detector.labels must be one of {LABEL_MODES}, got {self.labels!r}")
         unknown = sorted(set(self.classes) - set(OBJECT_CLASSES))
@@ -122,10 +119,35 @@ class DetectorConfig:
 
 
 class Detector:
-    """Base class: ``observe`` each posed frame (optional), then ``detect`` on the world map."""
+    """Base class: ``observe`` each posed frame (optional), then ``detect`` on the world map.
 
-    def __init__(self, config: DetectorConfig):
+    The class attributes are what the registry (``semmap.detection.registry``) derives its lists from.
+    """
+
+    #: The class prior the detector's bundled model was fitted under (``semmap.detection.priors.FITTED_PRIORS``);
+    #: ``finalise`` moves its probabilities from it to ``detector.class_prior``.
+    fitted_prior: ClassVar[str] = "flat"
+    #: The file of the detector's bundled weights in ``semmap/data/weights/``, which it loads unless
+    #: ``detector.weights`` names others; empty: the detector loads no weights.
+    weights_file: ClassVar[str] = ""
+    #: Whether an ``ensemble`` may combine it: a learned detector of the map's points alone.
+    ensemble_member: ClassVar[bool] = False
+
+    def __init__(self, config: DetectorSettings):
         self.config = config
+
+    @classmethod
+    def build(cls, config: DetectorSettings, registry: Mapping[str, type[Detector]]) -> Detector:
+        """The detector of ``config``. ``registry`` (every ``detector.name`` -> its class) is for detectors made
+        of others (``ensemble``), which take their members' classes from it instead of importing them."""
+        return cls(config)
+
+    @classmethod
+    def bundled_weights_path(cls) -> Path | None:
+        """Where the detector's bundled weights live (None: it loads none)."""
+        if not cls.weights_file:
+            return None
+        return Path(str(resources.files("semmap") / "data" / "weights" / cls.weights_file))
 
     def check(self, frame: Frame) -> None:
         """Raise ``InputError`` if this detector cannot read the scene's frames (``frame`` is its first). The
@@ -157,18 +179,17 @@ class PointMapDetector(Detector):
         raise NotImplementedError
 
 
-def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray,
-             support: np.ndarray | None = None, calibration=None) -> ObjectMap:
+def finalise(config: DetectorSettings, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray,
+             support: np.ndarray | None = None, calibration=None, fitted_prior: str = "flat") -> ObjectMap:
     """An ``ObjectMap`` from per-object class scores (N, 30) that sum to at most 1 per row.
 
     Applies the config's class restriction (scores of other classes are zeroed; objects left with none are
     dropped), then its label mode: ``one_hot``, ``scores`` (tempered by ``temperature``) or ``calibrated``
     (``calibration.apply(scores, support)``; without a calibration, as ``scores``). The class prior
     (``class_prior``) moves the probabilities last, after calibration (the calibration was fitted under the
-    training rooms' prior), and before the arg-max of ``one_hot``.
+    training rooms' prior), and before the arg-max of ``one_hot``; ``fitted_prior`` is the prior the detector
+    was fitted under (its class's ``Detector.fitted_prior``).
     """
-    from semmap.detection.priors import apply_class_prior
-
     scores = np.asarray(scores, float).reshape(-1, len(OBJECT_CLASSES))
     support = np.ones(len(scores)) if support is None else np.asarray(support, float)
     if config.classes:
@@ -177,7 +198,7 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
     centroids, extents = np.asarray(centroids).reshape(-1, 3)[keep], np.asarray(extents).reshape(-1, 3)[keep]
     scores, support = scores[keep], support[keep]
     if config.labels == "one_hot":
-        top = apply_class_prior(scores, config.class_prior, config.name, config.class_prior_exclude).argmax(1)
+        top = apply_class_prior(scores, config.class_prior, fitted_prior, config.class_prior_exclude).argmax(1)
         probs = np.zeros_like(scores)
         probs[np.arange(len(scores)), top] = config.one_hot_confidence
     elif config.labels == "calibrated" and calibration is not None:
@@ -185,7 +206,7 @@ def finalise(config: DetectorConfig, centroids: np.ndarray, extents: np.ndarray,
     else:
         probs = temper(scores, config.temperature)
     if config.labels != "one_hot":
-        probs = apply_class_prior(probs, config.class_prior, config.name, config.class_prior_exclude)
+        probs = apply_class_prior(probs, config.class_prior, fitted_prior, config.class_prior_exclude)
     full = np.zeros((len(probs), len(CLASS_LIST)))
     full[:, :len(OBJECT_CLASSES)] = probs
     return ObjectMap(CLASS_LIST, centroids, extents, full)
@@ -275,3 +296,10 @@ def floor_height(z: np.ndarray) -> float | None:
         return None
     near = band[(band >= edges[peak] - FLOOR_BIN) & (band < edges[peak + 1] + FLOOR_BIN)]
     return float(np.median(near))
+
+
+class NoDetector(Detector):
+    """``none``: an empty map, for mapping-only runs."""
+
+    def detect(self, world) -> ObjectMap:
+        return ObjectMap.empty(CLASS_LIST)

@@ -43,14 +43,13 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, PointMapDetector, finalise
+from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
 from semmap.evaluation.omq import box_overlaps
 from semmap.types import ObjectMap
 
@@ -101,7 +100,7 @@ WEIGHTS_FILE = "bev.pt"
 
 def bundled_weights_path() -> Path:
     """Where the bundled weights live (``semmap/data/weights/bev.pt``)."""
-    return Path(str(resources.files("semmap") / "data" / "weights" / WEIGHTS_FILE))
+    return BevDetector.bundled_weights_path()
 
 
 @dataclass(frozen=True)
@@ -407,19 +406,24 @@ class BevModel:
         return decode(heat[0].numpy(), reg[0].numpy(), grid, self.threshold), grid
 
 
-def detect_objects(model: BevModel, config: DetectorConfig, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
+def detect_objects(model: BevModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
     """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``."""
     if len(points) < MIN_MAP_POINTS:
-        return finalise(config, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(OBJECT_CLASSES))))
+        return finalise(config, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(OBJECT_CLASSES))),
+                        fitted_prior=BevDetector.fitted_prior)
     det, _ = model.predict(points, colors)
     scores = model.calibration.apply(det) if config.labels == "calibrated" else raw_scores(det)
-    return finalise(config, det.centroids, det.extents, scores)
+    return finalise(config, det.centroids, det.extents, scores, fitted_prior=BevDetector.fitted_prior)
 
 
 class BevDetector(PointMapDetector):
     """Height slices and colour on a BEV grid, a U-Net-lite, CenterPoint-style heatmaps and box regression."""
 
-    def __init__(self, config: DetectorConfig):
+    weights_file = WEIGHTS_FILE
+    fitted_prior = "training"
+    ensemble_member = True
+
+    def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self.model = BevModel.load(config.weights)
 

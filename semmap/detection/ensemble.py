@@ -8,33 +8,34 @@ it. The routing (class -> member) is fitted on random validation rooms by ``expe
 bundled as ``semmap/data/weights/ensemble.json`` (its note ``ensemble.md``); ``detector.weights`` names
 another routing file. Members load their bundled weights and apply the ensemble's label settings
 (``labels``, ``classes``, ``class_prior``) under their own names, so each is moved from its own training prior.
+Which detectors may be members, and their classes, come from the registry (``semmap.detection.registry``,
+through ``EnsembleDetector.build``): this module imports no other detector.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-from importlib import resources
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, DetectorConfig, PointMapDetector
+from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, Detector, DetectorSettings, PointMapDetector
 from semmap.errors import InputError
 from semmap.types import ObjectMap
 
 WEIGHTS_FILE = "ensemble.json"
-#: The detectors an ensemble may combine: those of the map's points alone.
-MEMBERS = ("geometric", "bev", "votenet")
 
 
 def bundled_weights_path() -> Path:
     """Where the bundled routing lives (``semmap/data/weights/ensemble.json``)."""
-    return Path(str(resources.files("semmap") / "data" / "weights" / WEIGHTS_FILE))
+    return EnsembleDetector.bundled_weights_path()
 
 
-def load_routing(path: str | Path = "") -> dict[str, str]:
-    """The routing (each of the 30 classes -> a member in ``MEMBERS``) in ``path``, or the bundled one."""
+def load_routing(path: str | Path, members: Sequence[str]) -> dict[str, str]:
+    """The routing (each of the 30 classes -> one of ``members``, the detectors an ensemble may combine) in
+    ``path``, or the bundled one (``path`` empty)."""
     path = Path(path) if path else bundled_weights_path()
     try:
         doc = json.loads(path.read_text())
@@ -45,16 +46,16 @@ def load_routing(path: str | Path = "") -> dict[str, str]:
         raise InputError("no 'routing' object (class -> member)", field="routing", path=path)
     missing = sorted(set(OBJECT_CLASSES) - set(routing))
     unknown = sorted(set(routing) - set(OBJECT_CLASSES))
-    bad = sorted({str(m) for m in routing.values()} - set(MEMBERS))
+    bad = sorted({str(m) for m in routing.values()} - set(members))
     if missing or unknown or bad:
-        raise InputError(f"must map each of the 30 classes to one of {MEMBERS}; missing {missing}, unknown "
+        raise InputError(f"must map each of the 30 classes to one of {tuple(members)}; missing {missing}, unknown "
                          f"classes {unknown}, unknown members {bad}", field="routing", path=path)
     return {c: str(routing[c]) for c in OBJECT_CLASSES}
 
 
-def members_of(routing: dict[str, str]) -> tuple[str, ...]:
-    """The members a routing uses, in ``MEMBERS`` order."""
-    return tuple(m for m in MEMBERS if m in routing.values())
+def members_of(routing: dict[str, str], members: Sequence[str]) -> tuple[str, ...]:
+    """The ``members`` a routing uses, in their order."""
+    return tuple(m for m in members if m in routing.values())
 
 
 def route(maps: dict[str, ObjectMap], routing: dict[str, str]) -> ObjectMap:
@@ -74,13 +75,22 @@ def route(maps: dict[str, ObjectMap], routing: dict[str, str]) -> ObjectMap:
 class EnsembleDetector(PointMapDetector):
     """Every member on the same map points; each class from the member it is routed to."""
 
-    def __init__(self, config: DetectorConfig):
-        from semmap.detection import make_detector
+    weights_file = WEIGHTS_FILE
 
+    def __init__(self, config: DetectorSettings, routing: dict[str, str], members: Mapping[str, PointMapDetector]):
         super().__init__(config)
-        self.routing = load_routing(config.weights)
-        self.members = {m: make_detector(dataclasses.replace(config, name=m, weights=""))
-                        for m in members_of(self.routing)}
+        self.routing = routing
+        self.members = dict(members)
+
+    @classmethod
+    def build(cls, config: DetectorSettings, registry: Mapping[str, type[Detector]]) -> EnsembleDetector:
+        """The ensemble of ``config``'s routing, each member built from the registry's class under its own name
+        (with its bundled weights)."""
+        candidates = tuple(name for name, member in registry.items() if member.ensemble_member)
+        routing = load_routing(config.weights, candidates)
+        members = {m: registry[m].build(dataclasses.replace(config, name=m, weights=""), registry)
+                   for m in members_of(routing, candidates)}
+        return cls(config, routing, members)
 
     def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
         return route({m: d.detect_points(points, colors) for m, d in self.members.items()}, self.routing)

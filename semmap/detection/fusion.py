@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from semmap.arrays import sorted_unique, union_sorted
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, box_from_points, rest_on_supports
+from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, box_from_points, rest_on_supports
 from semmap.geometry import KEY_BITS, lift_mask, pack_cells, unpack_cells
 from semmap.types import Frame
 
@@ -92,13 +92,13 @@ class LiftedFrame:
         return fine, sorted_unique(pack_cells(np.floor_divide(unpack_cells(fine), self.coarse_ratio)))
 
 
-def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.ndarray,
+def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorSettings, mask: np.ndarray,
                coarse_voxel: float | None) -> LiftedFrame:
     """The pixels of ``mask`` with valid depth, lifted to the world at ``pose`` and keyed at the detector's voxel.
 
     ``mask`` covers the strided image (every ``config.stride``-th row and column: the union of the frame's
     segments there). ``coarse_voxel`` is the association grid, a whole multiple of that voxel
-    (``DetectorConfig`` checks); None gives no coarse keys, for callers that do not associate by overlap.
+    (``DetectorSettings`` checks); None gives no coarse keys, for callers that do not associate by overlap.
     """
     ratio = 0 if coarse_voxel is None else int(round(coarse_voxel / config.voxel_size))
     stride = config.stride
@@ -108,7 +108,7 @@ def lift_frame(frame: Frame, pose: np.ndarray, config: DetectorConfig, mask: np.
     return LiftedFrame(stride, pixels, slot, pack_cells(np.floor(points / config.voxel_size)), ratio)
 
 
-def object_boxes(objects: list[FusedObject], config: DetectorConfig, floor_z: float | None = None
+def object_boxes(objects: list[FusedObject], config: DetectorSettings, floor_z: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Centroids, extents and class scores (the mean of their segments') of the objects worth reporting.
 

@@ -53,14 +53,13 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import open3d as o3d
 from scipy import ndimage
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, PointMapDetector, box_from_points, finalise
+from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, box_from_points, finalise
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)
@@ -116,7 +115,7 @@ WEIGHTS_FILE = "geometric.npz"
 
 def bundled_weights_path() -> Path:
     """Where the bundled classifier weights live (``semmap/data/weights/geometric.npz``)."""
-    return Path(str(resources.files("semmap") / "data" / "weights" / WEIGHTS_FILE))
+    return GeometricDetector.bundled_weights_path()
 
 
 @dataclass(frozen=True)
@@ -487,7 +486,11 @@ class GeometricClassifier:
 class GeometricDetector(PointMapDetector):
     """Plane removal, connected-component clusters, cuboids, and an MLP over shape and colour features."""
 
-    def __init__(self, config: DetectorConfig):
+    weights_file = WEIGHTS_FILE
+    fitted_prior = "training"
+    ensemble_member = True
+
+    def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self.classifier = GeometricClassifier.load(config.weights)
 
@@ -498,7 +501,7 @@ class GeometricDetector(PointMapDetector):
         probs = self.classifier.probabilities(seg.features) if len(seg) else np.zeros((0, len(CLASSIFIER_LABELS)))
         keep = select_candidates(seg, 1.0 - probs[:, -1])
         scores = probs[keep, :len(OBJECT_CLASSES)]
-        result = finalise(self.config, seg.centroids[keep], seg.extents[keep], scores)
+        result = finalise(self.config, seg.centroids[keep], seg.extents[keep], scores, fitted_prior=self.fitted_prior)
         log.debug("geometric: %d points, %d structure planes (%s), %d clusters, %d objects in %.2f s "
                   "(segmentation %.2f s)", len(points), len(seg.structure.planes),
                   ",".join(p.kind for p in seg.structure.planes), int(np.sum(seg.role == WHOLE)), len(result),

@@ -1,10 +1,13 @@
 """``lift2d``: per-frame 2D instance masks lifted with depth and pose, associated in 3D, fused into objects.
 
-Masks come from a ``MaskProvider``. The default, ``RendererMasks``, hands out the renderer's instance masks,
-degraded as a real 2D segmenter would be (``DetectorConfig.masks``: missed masks, eroded or dilated edges,
-label confusions, a minimum size), and forgets the instance ids: association is by geometry alone, as it
-would be for a real segmenter. A user's own segmenter plugs in through ``detector.mask_provider`` (a
-``module:Class`` path; the class is built with the detector config and called once per frame).
+Masks come from a ``MaskProvider``, named by ``detector.mask_provider`` in ``MASK_PROVIDERS``. The default,
+``renderer`` (``RendererMasks``), hands out the renderer's instance masks, degraded as a real 2D segmenter would
+be (``DetectorSettings.masks``: missed masks, eroded or dilated edges, label confusions, a minimum size), and
+forgets the instance ids: association is by geometry alone, as it would be for a real segmenter. ``tum_yolo``
+(``BoxMasks``) cuts masks out of the 2D detector boxes a recording carries with its frames (``Frame.boxes_2d``:
+the TUM cabinet's YOLO boxes). Providers read only the frames they are given, never a source's files. A user's
+own segmenter plugs in as a ``module:Class`` path (the class is built with the detector config and called once
+per frame).
 
 Association: a segment's coarse voxels (``associate_voxel``, coarser than the map so that registration
 jitter still overlaps) are compared with every fused object's; it joins the object with the largest overlap
@@ -18,13 +21,14 @@ from __future__ import annotations
 
 import importlib
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from scipy import ndimage
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
+from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorSettings, finalise, floor_height
 from semmap.detection.calibration import bundled_calibration
 from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
                                      object_boxes)
@@ -65,7 +69,7 @@ class MaskProvider(Protocol):
 class RendererMasks:
     """The renderer's instance masks, degraded by ``config.masks`` with a generator seeded by ``config.seed``."""
 
-    def __init__(self, config: DetectorConfig):
+    def __init__(self, config: DetectorSettings):
         self.noise = config.masks
         self.step = config.stride
         self.rng = np.random.default_rng(config.seed)
@@ -75,7 +79,8 @@ class RendererMasks:
         if frame.instance_ids is None or frame.class_ids is None:
             raise InputError(f"frame {frame.index} has no instance masks for lift2d's renderer mask provider; "
                              "use a synthetic scene, a sequence folder with instance/ and class/ masks, or set "
-                             "detector.mask_provider (tum_yolo on the TUM cabinet)", field="detector.mask_provider")
+                             "detector.mask_provider (tum_yolo on frames with 2D boxes: the TUM cabinet)",
+                             field="detector.mask_provider")
 
     def __call__(self, frame: Frame) -> list[Segment]:
         self.check(frame)
@@ -137,47 +142,31 @@ def erode(mask: np.ndarray, pixels: int) -> np.ndarray:
     return mask
 
 
-class TumYoloBoxes:
-    """Class-agnostic 2D boxes (the TUM cabinet's bundled YOLO detections) turned into masks.
+class BoxMasks:
+    """Class-agnostic 2D detector boxes carried by the frames (``Frame.boxes_2d``) turned into masks.
 
     A box holds its object and whatever lies behind or beside it; only the pixels whose depth lies within
-    ``BOX_DEPTH_BAND`` metres of the box's median depth are kept. YOLO's boxes carry no RVSU class (the
-    cabinet is none of the 30), so each segment's score is spread evenly over the 30 classes at the
+    ``BOX_DEPTH_BAND`` metres of the box's median depth are kept. The TUM cabinet's YOLO boxes carry no RVSU
+    class (the cabinet is none of the 30), so each segment's score is spread evenly over the 30 classes at the
     detection's confidence: the boxes are measured, the labels say "an object, class unknown".
     """
 
     BOX_DEPTH_BAND = 0.3
 
-    #: A frame is the cabinet's keyframe ``index`` if its timestamp is this close to that keyframe's, seconds.
-    MAX_TIME_DIFFERENCE = 0.02
-
-    def __init__(self, config: DetectorConfig):
-        from semmap.sources.tum import bundled_tum_cabinet_dir, load_tum_sequence
-
-        self.root = bundled_tum_cabinet_dir()
+    def __init__(self, config: DetectorSettings):
         self.min_score = 0.3
-        sequence = load_tum_sequence(self.root)
-        self.timestamps, self.size = sequence.timestamps, (sequence.intrinsics.height, sequence.intrinsics.width)
 
     def check(self, frame: Frame) -> None:
-        """Raise ``InputError`` unless ``frame`` is the cabinet's keyframe of its index (same timestamp and image
-        size): the boxes are read by index, and on any other sequence they would be silently wrong."""
-        index = frame.index
-        known = 0 <= index < len(self.timestamps)
-        if not known or frame.depth.shape != self.size \
-                or abs(frame.timestamp - self.timestamps[index]) > self.MAX_TIME_DIFFERENCE:
-            expected = f"{self.timestamps[index]:.4f}" if known else "none"
-            height, width = frame.depth.shape
-            raise InputError(f"frame {index} (timestamp {frame.timestamp:.4f}, {width}x{height}) is not the TUM "
-                             f"cabinet's keyframe {index} (timestamp {expected}, {self.size[1]}x{self.size[0]}); "
-                             "tum_yolo holds boxes for that sequence only", field="detector.mask_provider")
+        """Raise ``InputError`` if ``frame`` carries no 2D boxes (its source has no detections for it)."""
+        if frame.boxes_2d is None:
+            raise InputError(f"frame {frame.index} carries no 2D boxes for lift2d's tum_yolo mask provider; use a TUM "
+                             "keyframe sequence with detections_2d_yolo/ (the TUM cabinet)",
+                             field="detector.mask_provider")
 
     def __call__(self, frame: Frame) -> list[Segment]:
-        from semmap.sources.tum import load_yolo_boxes
-
         self.check(frame)
         segments = []
-        for x, y, w, h, score in load_yolo_boxes(self.root, frame.index):
+        for x, y, w, h, score in frame.boxes_2d:
             if score < self.min_score:
                 continue
             mask = np.zeros(frame.depth.shape, bool)
@@ -191,25 +180,34 @@ class TumYoloBoxes:
         return segments
 
 
-def load_provider(spec: str, config: DetectorConfig) -> MaskProvider:
-    """The mask provider named by ``spec``: ``renderer``, ``tum_yolo`` or ``package.module:Class``."""
-    if spec == "renderer":
-        return RendererMasks(config)
-    if spec == "tum_yolo":
-        return TumYoloBoxes(config)
-    module, _, name = spec.partition(":")
+#: Every named ``detector.mask_provider`` and its class (built with the detector config); any other value is a
+#: ``module:Class`` path.
+MASK_PROVIDERS: dict[str, Callable[[DetectorSettings], MaskProvider]] = {
+    "renderer": RendererMasks,
+    "tum_yolo": BoxMasks,
+}
+
+
+def load_provider(spec: str, config: DetectorSettings) -> MaskProvider:
+    """The mask provider named by ``spec``: a name in ``MASK_PROVIDERS`` or ``package.module:Class``."""
+    if spec in MASK_PROVIDERS:
+        return MASK_PROVIDERS[spec](config)
+    module, colon, name = spec.partition(":")
+    if not colon:
+        raise InputError(f"unknown mask provider {spec!r}; known: {', '.join(MASK_PROVIDERS)}, or a module:Class "
+                         "path", field="detector.mask_provider")
     try:
         cls = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError, ValueError) as err:
-        raise InputError(f"cannot load mask provider {spec!r} ({err}); expected 'renderer' or 'module:Class'",
-                         field="detector.mask_provider") from None
+        raise InputError(f"cannot load mask provider {spec!r} ({err}); expected one of "
+                         f"{', '.join(MASK_PROVIDERS)} or 'module:Class'", field="detector.mask_provider") from None
     return cls(config)
 
 
 class Lift2dDetector(Detector):
     """Lifts each frame's 2D segments to 3D and fuses them into objects by 3D overlap."""
 
-    def __init__(self, config: DetectorConfig):
+    def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self.provider = load_provider(config.mask_provider, config)
         self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None

@@ -12,7 +12,7 @@ import logging
 
 import numpy as np
 
-from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorConfig, finalise, floor_height
+from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorSettings, finalise, floor_height
 from semmap.detection.fusion import FusedObject, instance_mask, labelled_instances, lift_frame, object_boxes
 from semmap.types import Frame, ObjectMap
 
@@ -22,7 +22,7 @@ log = logging.getLogger(__name__)
 class OracleDetector(Detector):
     """Fuses ground-truth instance masks per instance id; needs frames with ``instance_ids`` and ``class_ids``."""
 
-    def __init__(self, config: DetectorConfig):
+    def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self._objects: dict[int, FusedObject] = {}
         self._warned = False

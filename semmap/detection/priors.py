@@ -14,8 +14,9 @@ that to each object's class distribution and keeps its total mass, so the backgr
 the environment being mapped (``exclude``; the pipeline passes the run's own), so a twin's score never uses
 its own class counts. The training prior is counted once from the training layouts
 (``experiments/count_training_classes.py`` writes ``semmap/data/weights/training_class_counts.json``;
-a test recounts it) for the detectors trained on those layouts (``COUNTED_DETECTORS``); lift2d's calibration
-and votenet were fitted on version 2 rooms, which drew every class equally often, so theirs is taken as flat.
+a test recounts it) for the detectors trained on those layouts; lift2d's calibration and votenet were fitted on
+version 2 rooms, which drew every class equally often, so theirs is taken as flat. Each detector class says
+which it was fitted under (``Detector.fitted_prior``, one of ``FITTED_PRIORS``) and ``finalise`` passes it here.
 Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
 """
 
@@ -29,29 +30,23 @@ from pathlib import Path
 
 import numpy as np
 
-from semmap.detection.base import CLASS_PRIORS, OBJECT_CLASSES
+from semmap.detection.classes import OBJECT_CLASSES
+
+#: ``detector.class_prior`` values.
+CLASS_PRIORS = ("none", "benchbot")
 
 #: Pseudo-count added to every class of both priors.
 SMOOTHING = 0.5
 #: The random layout seeds the bundled ``geometric`` and ``bev`` weights were trained on.
 TRAINING_SEEDS = range(1000, 1300)
-#: The detectors whose bundled weights were trained on the counted layouts (``TRAINING_SEEDS``, current version).
-COUNTED_DETECTORS = ("geometric", "bev")
+#: The class priors a detector's bundled model may have been fitted under: ``training``, the counted training
+#: layouts (``TRAINING_SEEDS`` at the current layout version); ``flat``, every class equally often.
+FITTED_PRIORS = ("flat", "training")
 
 
 def training_counts_path() -> Path:
     """``semmap/data/weights/training_class_counts.json``: the class counts of the training layouts."""
     return Path(str(resources.files("semmap") / "data" / "weights" / "training_class_counts.json"))
-
-
-def count_training_classes(seeds=TRAINING_SEEDS) -> dict[str, int]:
-    """Objects per class in the random layouts of ``seeds`` (the layouts only: nothing is rendered)."""
-    from semmap.sources.synthetic.random_scene import random_ground_truth
-
-    counts: Counter[str] = Counter()
-    for seed in seeds:
-        counts.update(random_ground_truth(seed).classes)
-    return {name: int(counts[name]) for name in OBJECT_CLASSES}
 
 
 def _normalised(counts: dict[str, int] | Counter) -> np.ndarray:
@@ -85,19 +80,20 @@ def shift_prior(probs: np.ndarray, target: np.ndarray, source: np.ndarray) -> np
     return np.where(total > 0, weighted / np.where(total > 0, total, 1.0) * mass, 0.0)
 
 
-def source_prior(detector: str) -> np.ndarray:
-    """The class prior ``detector``'s bundled model was fitted under: the counted training layouts for
-    ``COUNTED_DETECTORS``, flat for the others (fitted on version 2 rooms, every class drawn equally often)."""
-    if detector in COUNTED_DETECTORS:
+def source_prior(fitted: str) -> np.ndarray:
+    """The class prior named by ``fitted`` (``FITTED_PRIORS``): the counted training layouts' or a flat one."""
+    if fitted == "training":
         return training_prior()
-    return np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
+    if fitted == "flat":
+        return np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
+    raise ValueError(f"a detector's fitted prior must be one of {FITTED_PRIORS}, got {fitted!r}")
 
 
-def apply_class_prior(probs: np.ndarray, name: str, detector: str, exclude: str = "") -> np.ndarray:
-    """``probs`` of ``detector`` under the class prior ``name`` (``CLASS_PRIORS``); ``none`` returns them as
-    they are."""
+def apply_class_prior(probs: np.ndarray, name: str, fitted: str, exclude: str = "") -> np.ndarray:
+    """``probs`` of a detector fitted under the prior ``fitted`` (``FITTED_PRIORS``) moved to the class prior
+    ``name`` (``CLASS_PRIORS``); ``none`` returns them as they are."""
     if name == "none":
         return probs
     if name == "benchbot":
-        return shift_prior(probs, benchbot_prior(exclude), source_prior(detector))
+        return shift_prior(probs, benchbot_prior(exclude), source_prior(fitted))
     raise ValueError(f"detector.class_prior must be one of {CLASS_PRIORS}, got {name!r}")

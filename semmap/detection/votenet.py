@@ -46,14 +46,13 @@ them).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from semmap.detection.base import OBJECT_CLASSES, DetectorConfig, PointMapDetector, finalise
+from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
 from semmap.detection.bev import BevCalibration, Detections, nms_3d
 from semmap.detection.geometric import find_structure
 from semmap.types import ObjectMap
@@ -105,7 +104,7 @@ WEIGHTS_FILE = "votenet.pt"
 
 def bundled_weights_path() -> Path:
     """Where the bundled weights live (``semmap/data/weights/votenet.pt``)."""
-    return Path(str(resources.files("semmap") / "data" / "weights" / WEIGHTS_FILE))
+    return VoteNetDetector.bundled_weights_path()
 
 
 # --- sampling and grouping (indices only, numpy) -----------------------------------------------------------
@@ -394,7 +393,7 @@ def _constants() -> dict:
             "proposals": [N_PROPOSALS, PROPOSAL_RADIUS, PROPOSAL_SAMPLES, PROPOSAL_WIDTH]}
 
 
-def detect_objects(model: VoteNetModel, config: DetectorConfig, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
+def detect_objects(model: VoteNetModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
     """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``."""
     det = model.predict(points, colors, config.seed)
     scores = model.calibration.apply(det) if config.labels == "calibrated" else raw_scores(det)
@@ -404,7 +403,10 @@ def detect_objects(model: VoteNetModel, config: DetectorConfig, points: np.ndarr
 class VoteNetDetector(PointMapDetector):
     """PointNet++ backbone, Hough voting and vote-cluster proposals on points drawn from the map."""
 
-    def __init__(self, config: DetectorConfig):
+    weights_file = WEIGHTS_FILE
+    ensemble_member = True
+
+    def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self.model = VoteNetModel.load(config.weights)
 

@@ -5,7 +5,8 @@ Two folder layouts are read (``load_tum_sequence`` picks by the files present):
 * the TUM RGB-D download (``rgb.txt``, ``depth.txt``, optional ``groundtruth.txt``; images under ``rgb/`` and
   ``depth/``), where colour, depth and ground truth come at different rates and are paired by timestamp;
 * the keyframe layout of the bundled cabinet (``associations.txt`` with ``index timestamp rgb_path
-  depth_path``, ``groundtruth.txt`` with one row per frame).
+  depth_path``, ``groundtruth.txt`` with one row per frame, and optionally ``detections_2d_yolo/`` with a
+  YOLO detector's boxes per keyframe, which each frame carries as its ``boxes_2d``).
 
 Ground-truth poses are TUM's camera-to-world rows, i.e. already semmap's ``T_world_camera``. Depth PNGs hold
 uint16 values of 1/5000 m, 0 = no reading. Images are read lazily, one frame at a time. The bundled data is
@@ -68,7 +69,8 @@ class TumSequence:
 
     ``timestamps`` are the colour images' stamps. ``poses`` (``T_world_camera``) has one pose per frame, with
     the timestamps of the ground-truth rows they came from, or is None when the sequence has no ground truth.
-    ``depth_scale`` is depth PNG units per metre.
+    ``depth_scale`` is depth PNG units per metre. ``yolo_boxes``: the keyframes come with YOLO detections
+    (``detections_2d_yolo/``), which each frame carries as its ``boxes_2d``.
     """
 
     root: Path
@@ -78,6 +80,7 @@ class TumSequence:
     depth_paths: tuple[Path, ...]
     poses: Trajectory | None = None
     depth_scale: float = DEPTH_SCALE
+    yolo_boxes: bool = False
 
     def __post_init__(self) -> None:
         stamps = np.array(self.timestamps, dtype=np.float64)
@@ -105,6 +108,7 @@ class TumSequence:
             depth=read_tum_depth(self.depth_paths[i], self.intrinsics, self.depth_scale),
             intrinsics=self.intrinsics,
             pose_gt=None if self.poses is None else self.poses.poses[i],
+            boxes_2d=load_yolo_boxes(self.root, i) if self.yolo_boxes else None,
         )
 
     def __iter__(self) -> Iterator[Frame]:
@@ -343,7 +347,8 @@ def _load_keyframes(root: Path, intrinsics: Intrinsics, depth_scale: float, max_
             bad = int(np.argmax(off))
             raise InputError(f"timestamp is {off[bad]:.4f} s from frame {bad}'s in associations.txt "
                              f"(max_time_difference {max_difference} s)", field=f"row {bad}", path=gt_path)
-    return TumSequence(root, intrinsics, np.array(stamps), tuple(rgb_paths), tuple(depth_paths), poses, depth_scale)
+    return TumSequence(root, intrinsics, np.array(stamps), tuple(rgb_paths), tuple(depth_paths), poses, depth_scale,
+                       (root / YOLO_FILE).parent.is_dir())
 
 
 # ---------------------------------------------------------------------------------------------- helpers

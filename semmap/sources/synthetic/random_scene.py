@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 
@@ -184,6 +185,15 @@ def _class_draw(rng: np.random.Generator, classes: tuple[str, ...], n: int | Non
 
 def _free(box_lo, box_hi, placed, pad) -> bool:
     return all(np.any(box_hi + pad <= lo) or np.any(box_lo - pad >= hi) for lo, hi in placed)
+
+
+def class_counts(seeds) -> dict[str, int]:
+    """Objects per object class (every one of ``DEFAULT_CLASS_LIST`` but background) in the default random
+    layouts of ``seeds``: the layouts only, nothing is rendered."""
+    counts: Counter[str] = Counter()
+    for seed in seeds:
+        counts.update(random_ground_truth(seed).classes)
+    return {name: int(counts[name]) for name in DEFAULT_CLASS_LIST if name != "background"}
 
 
 def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> GroundTruthMap:
