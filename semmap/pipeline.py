@@ -38,7 +38,7 @@ from semmap.mapping import MappingConfig, WorldMap
 from semmap.record import RecordConfig
 from semmap.registration import RegistrationConfig, make_registrar
 from semmap.registration.base import pose_difference
-from semmap.sources import open_source
+from semmap.sources import check_scene_kind, open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.cache import FrameCacheConfig
 from semmap.sources.synthetic.paths import PathConfig
@@ -93,6 +93,9 @@ class PipelineConfig:
     #: byte-identical results whatever the machine's thread count; parallel reductions sum in a varying
     #: order and differ in the last bits, which registration can amplify. ``false`` uses every thread.
     deterministic: bool = True
+
+    def __post_init__(self) -> None:
+        check_scene_kind(self.scene)   # SceneSpec cannot: the registry of kinds imports the module defining it
 
 
 #: ``conf/config.yaml`` starts from this schema, so every field above can be overridden on the command line.

@@ -1,7 +1,10 @@
 """Frame sources: synthetic twins and random rooms (rendered on the fly), TUM RGB-D, sequence folders, BenchBot.
 
 ``open_source`` turns a scene spec into a ``FrameSource``: the frames (read or rendered lazily, in order),
-how many there are, and the ground-truth object map when the scene has one.
+how many there are, and the ground-truth object map when the scene has one. ``SOURCES`` is the one place a
+``scene.kind`` is added (``SCENE_KINDS`` follows from it): each kind maps to the function that opens it. It
+lives here, above the kinds' modules, because the synthetic kinds' own module reads ``SceneSpec``; so
+``SceneSpec`` leaves the kind to ``open_source`` and the pipeline's config (``check_scene_kind``).
 """
 
 from __future__ import annotations
@@ -10,7 +13,12 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from semmap.errors import InputError
+from semmap.sources.sequence import load_sequence
 from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.cache import FrameCache, cached, job_key
+from semmap.sources.synthetic.generate import RenderJob, job_frames
+from semmap.sources.tum import bundled_tum_cabinet_dir, load_tum_sequence
 from semmap.types import Frame, GroundTruthMap
 
 
@@ -27,31 +35,53 @@ class FrameSource:
         return (self.frame(i) for i in range(self.n_frames))
 
 
+def _open_synthetic(spec: SceneSpec, path, sensor, seed: int, max_frames: int | None, cache) -> FrameSource:
+    """A twin or a random room, rendered on the fly (and kept on disk by ``cache`` when it is enabled)."""
+    job = RenderJob(scene=spec, seed=seed, **({"path": path} if path is not None else {}),
+                    **({"sensor": sensor} if sensor is not None else {}))
+    scene, robot_path, render = job_frames(job)
+    if cache is not None and cache.enabled:
+        render = cached(render, FrameCache(cache, job_key(job)))
+    n = len(robot_path.camera_poses)
+    return FrameSource(spec.name, min(n, max_frames or n), render, scene.ground_truth)
+
+
+def _open_tum(spec: SceneSpec, path, sensor, seed: int, max_frames: int | None, cache) -> FrameSource:
+    """A TUM RGB-D sequence at ``spec.root``, or the bundled cabinet keyframes."""
+    seq = load_tum_sequence(Path(spec.root) if spec.root else bundled_tum_cabinet_dir())
+    n = len(seq)
+    return FrameSource(spec.name, min(n, max_frames or n), seq.frame, None)
+
+
+def _open_sequence(spec: SceneSpec, path, sensor, seed: int, max_frames: int | None, cache) -> FrameSource:
+    """A semmap sequence folder at ``spec.root``."""
+    folder = load_sequence(spec.root)
+    n = len(folder)
+    return FrameSource(spec.name, min(n, max_frames or n), folder.frame, folder.ground_truth)
+
+
+#: Every ``scene.kind`` and the function that opens it (``open_source``'s arguments).
+SOURCES: dict[str, Callable[..., FrameSource]] = {
+    "twin": _open_synthetic,
+    "random": _open_synthetic,
+    "tum": _open_tum,
+    "sequence": _open_sequence,
+}
+#: Every ``scene.kind``.
+SCENE_KINDS = tuple(SOURCES)
+
+
+def check_scene_kind(spec: SceneSpec) -> None:
+    """Raise ``InputError`` unless ``spec.kind`` is one of ``SCENE_KINDS``, listing them."""
+    if spec.kind not in SOURCES:
+        raise InputError(f"unknown scene kind {spec.kind!r}; known: {', '.join(SCENE_KINDS)}", field="scene.kind")
+
+
 def open_source(spec: SceneSpec, path=None, sensor=None, seed: int = 0, max_frames: int | None = None,
                 cache=None) -> FrameSource:
     """The frames of ``spec``; ``path``, ``sensor`` and ``seed`` drive the synthetic kinds.
 
     ``cache`` (a ``FrameCacheConfig``) keeps the synthetic kinds' rendered frames on disk; None renders them all.
     """
-    if spec.kind in ("twin", "random"):
-        from semmap.sources.synthetic.cache import FrameCache, cached, job_key
-        from semmap.sources.synthetic.generate import RenderJob, job_frames
-
-        job = RenderJob(scene=spec, seed=seed, **({"path": path} if path is not None else {}),
-                        **({"sensor": sensor} if sensor is not None else {}))
-        scene, robot_path, render = job_frames(job)
-        if cache is not None and cache.enabled:
-            render = cached(render, FrameCache(cache, job_key(job)))
-        n = len(robot_path.camera_poses)
-        return FrameSource(spec.name, min(n, max_frames or n), render, scene.ground_truth)
-    if spec.kind == "tum":
-        from semmap.sources.tum import bundled_tum_cabinet_dir, load_tum_sequence
-
-        seq = load_tum_sequence(Path(spec.root) if spec.root else bundled_tum_cabinet_dir())
-        n = len(seq)
-        return FrameSource(spec.name, min(n, max_frames or n), seq.frame, None)
-    from semmap.sources.sequence import load_sequence
-
-    folder = load_sequence(spec.root)
-    n = len(folder)
-    return FrameSource(spec.name, min(n, max_frames or n), folder.frame, folder.ground_truth)
+    check_scene_kind(spec)
+    return SOURCES[spec.kind](spec, path, sensor, seed, max_frames, cache)

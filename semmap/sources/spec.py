@@ -1,4 +1,8 @@
-"""Which scene a job runs on: a synthetic twin, a random room, a TUM RGB-D sequence or a sequence folder."""
+"""Which scene a job runs on: a synthetic twin, a random room, a TUM RGB-D sequence or a sequence folder.
+
+The kinds are registered with the functions that open them in ``semmap.sources.SOURCES``, which checks
+``kind``; ``SceneSpec`` checks only what each kind needs of its fields.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +11,13 @@ from dataclasses import dataclass, field
 from semmap.sources.synthetic.random_scene import RandomRoomConfig
 from semmap.sources.synthetic.scene import SceneConfig
 
-SCENE_KINDS = ("twin", "random", "tum", "sequence")
 #: The scene whose ``tum`` frames are the bundled keyframes when it names no ``root``.
 BUNDLED_TUM = "tum_fr3_cabinet"
 
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """Which scene a job runs on (the kinds above); each kind reads only its own fields."""
+    """Which scene a job runs on (one of ``semmap.sources.SCENE_KINDS``); each kind reads only its own fields."""
 
     #: Short name used in folder names (``miniroom_1``, ``random_7``).
     name: str = "miniroom_1"
@@ -32,8 +35,6 @@ class SceneSpec:
     random_room: RandomRoomConfig = field(default_factory=RandomRoomConfig)
 
     def __post_init__(self) -> None:
-        if self.kind not in SCENE_KINDS:
-            raise ValueError(f"scene.kind must be one of {SCENE_KINDS}, got {self.kind!r}")
         if self.kind == "sequence" and not self.root:
             raise ValueError("scene.kind=sequence needs scene.root (the sequence folder)")
         if self.kind == "tum" and not self.root and self.name != BUNDLED_TUM:

@@ -22,7 +22,7 @@ from semmap.geometry import back_project, voxel_downsample
 from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.synthetic.paths import PathConfig, RobotPath, plan_path
-from semmap.sources.spec import SCENE_KINDS, SceneSpec
+from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.sources.synthetic.render import Renderer, SensorConfig
 from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene, build_scene
@@ -57,7 +57,7 @@ def scene_ground_truth(spec: SceneSpec) -> GroundTruthMap:
         return gts[spec.environment]
     if spec.kind == "random":
         return random_ground_truth(spec.layout_seed, spec.random_room)
-    raise ValueError(f"scene kind {spec.kind!r} is not synthetic (synthetic kinds: twin, random; all: {SCENE_KINDS})")
+    raise ValueError(f"scene kind {spec.kind!r} is not synthetic (synthetic kinds: twin, random)")
 
 
 def build_job_scene(job: RenderJob) -> tuple[Scene, RobotPath]:
