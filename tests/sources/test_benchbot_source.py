@@ -22,7 +22,7 @@ from semmap.sources.benchbot import (
 )
 from semmap.types import Frame, Intrinsics, ObjectMap, check_rigid
 
-FIXTURES = Path(__file__).parent / "data" / "benchbot_observations"
+FIXTURES = Path(__file__).parents[1] / "data" / "benchbot_observations"
 ACTIVE = ["move_angle", "move_distance"]
 TURN = ("move_angle", {"angle": 10.0})
 MOVE = ("move_distance", {"distance": 0.5})
