@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.semmap-installed
 #   make test PIP_FLAGS="--extra-index-url https://download.pytorch.org/whl/cpu"
 PIP_FLAGS ?=
 
-.PHONY: all demo test bench reports env lock clean
+.PHONY: all demo test test-fast bench reports env lock clean
 
 all: test
 
@@ -33,6 +33,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# The tests without the slow marker (end-to-end runs, notebooks, Ray, faults, determinism): a quick check while
+# editing; make test (CI's) runs everything.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP)
 	$(BIN)/python experiments/bench_omq.py

@@ -8,7 +8,9 @@ keyframes, each method under the ``sparse_keyframes`` preset (``--tum-presets``)
 row: the true motion at every step except those into or out of a frame without depth to register, which take
 the odometry's (``incremental_ceiling``), the best any incremental variant can do without relocalising. Each
 row's registration settings are composed as ``semmap run scene=... registration=METHOD`` composes them
-(``--ablate`` adds rows under other settings). The targets are printed beside the measured values.
+(``--ablate`` adds rows under other settings). The variants that revise their poses at the end (``online``'s
+pose graph, ``multiway``) also get the ATE of the poses they streamed before (``ate_streamed_m``): what the
+graph changed. The targets are printed beside the measured values.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -69,14 +71,18 @@ def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) 
         t = time.perf_counter()
         registrar.step(f)
         per_frame.append(time.perf_counter() - t)
+    tracked = np.array(registrar.poses).reshape(-1, 4, 4)
     poses = registrar.finish()
     elapsed = time.perf_counter() - start
     stamps = np.array([f.timestamp for f in frames])
-    err = trajectory_errors(Trajectory(stamps, poses), Trajectory(stamps, np.array([f.pose_gt for f in frames])))
+    truth = Trajectory(stamps, np.array([f.pose_gt for f in frames]))
+    err = trajectory_errors(Trajectory(stamps, poses), truth)
     row = {"method": method, "seed": seed, "frames": len(frames),
            **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
            "failures": registrar.failures, "loop_closures": getattr(registrar, "loop_closures", 0),
            "frames_per_s": len(frames) / elapsed}
+    if registrar.batch:   # the streamed poses before finish() revised them: what the pose graph changed
+        row["ate_streamed_m"] = trajectory_errors(Trajectory(stamps, tracked), truth).ate_rmse_m
     if times_window and len(frames) >= 300:
         row["cost_ratio_270_300_vs_30_60"] = float(np.mean(per_frame[270:300]) / np.mean(per_frame[30:60]))
     return row
@@ -214,8 +220,8 @@ def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
 
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg",
-                  "failures", "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
+REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m", "rpe_trans_m",
+                  "rpe_rot_deg", "failures", "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
 
 def report_columns(table: pd.DataFrame) -> pd.DataFrame:

@@ -8,6 +8,10 @@ import os
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.slow   # end to end: make test runs it, make test-fast does not
+
 SMALL = ["sensor.width=160", "sensor.height=120", "sensor.fx=131.25", "sensor.fy=131.25", "sensor.cx=79.5",
          "sensor.cy=59.5", "max_frames=6", "record.enabled=false", "progress=false", "resume=false"]
 #: Metrics that measure the machine, not the result.

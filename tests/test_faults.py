@@ -17,6 +17,8 @@ import pytest
 from semmap.io.files import remove_partials
 from semmap.tables import collect_runs
 
+pytestmark = pytest.mark.slow   # end to end: make test runs it, make test-fast does not
+
 SMALL = ["sensor.width=160", "sensor.height=120", "sensor.fx=131.25", "sensor.fy=131.25", "sensor.cx=79.5",
          "sensor.cy=59.5", "record.enabled=false", "progress=false"]
 

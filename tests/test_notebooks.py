@@ -9,6 +9,8 @@ import jupytext
 import nbclient
 import pytest
 
+pytestmark = pytest.mark.slow   # end to end: make test runs it, make test-fast does not
+
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.py"))
 
 

@@ -19,6 +19,8 @@ from semmap.io.tum import read_tum_trajectory
 from semmap.record import read_recording
 from semmap.tables import collect_runs
 
+pytestmark = pytest.mark.slow   # end to end: make test runs it, make test-fast does not
+
 SMALL = ["sensor.width=160", "sensor.height=120", "sensor.fx=131.25", "sensor.fy=131.25", "sensor.cx=79.5",
          "sensor.cy=59.5"]
 METRICS = {"ate_rmse_m", "ate_aligned_rmse_m", "rpe_trans_m", "rpe_rot_deg", "n_frames", "frames_per_s",

@@ -17,6 +17,8 @@ import pytest
 
 from semmap.tables import collect_runs
 
+pytestmark = pytest.mark.slow   # end to end: make test runs it, make test-fast does not
+
 RAY = Path(sys.executable).with_name("ray")
 
 

@@ -58,6 +58,7 @@ def test_ground_truth_and_dead_reckoning_return_their_poses(frames):
     np.testing.assert_allclose(dr, np.array([f.pose_odom for f in frames]), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_icp_tracks_the_noisy_twin_to_centimetres(frames):
     registrar, est = run("icp", frames[::2])
     assert ate(est, frames[::2]) < 0.02
@@ -125,6 +126,7 @@ def test_fgr_seed_accumulates_the_full_map_so_its_cost_grows(frames):
     assert not registrar.guarded
 
 
+@pytest.mark.slow
 def test_multiway_closes_the_loop_of_the_initial_spin(frames):
     # frame 35 is back at frame 0's pose
     registrar, poses = run("multiway", frames[:37], multiway=MultiwayConfig(loop_min_gap=30))
@@ -132,6 +134,7 @@ def test_multiway_closes_the_loop_of_the_initial_spin(frames):
     assert ate(poses, frames[:37]) < 0.03
 
 
+@pytest.mark.slow
 def test_multiway_holds_its_pose_graph_to_the_wheel_odometry_with_the_weight_its_sigmas_give(frames):
     # exact odometry, trusted far more than ICP, and four frames without depth: the graph follows the odometry
     exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[:16]]
@@ -222,6 +225,7 @@ def test_without_degenerate_drops_only_the_directions_weaker_than_the_ratio():
         PriorConfig(degeneracy_ratio=1.5)
 
 
+@pytest.mark.slow
 def test_icp_fused_with_exact_odometry_follows_it_more_closely_than_icp_alone(frames):
     # exact odometry trusted to a millimetre: ICP's accepted steps are pulled onto it, and without fusion they are not
     exact = [dataclasses.replace(f, pose_odom=f.pose_gt) for f in frames[::2]]
@@ -238,6 +242,7 @@ def test_unknown_method_is_rejected_with_the_known_ones():
         RegistrationConfig(method="magic")
 
 
+@pytest.mark.slow
 def test_exact_frames_register_to_millimetres():
     source = open_source(SceneSpec(), PathConfig(max_frames=12), SensorConfig(**HALF, noise=NoiseConfig(enabled=False)))
     exact = [source.frame(i) for i in range(source.n_frames)]
@@ -268,6 +273,7 @@ def test_snap_planes_flattens_the_largest_plane_onto_its_fit_with_normals_toward
         CloudsConfig(snap_planes=-1)
 
 
+@pytest.mark.slow
 def test_multiway_window_edges_outvote_one_slipped_step(frames):
     # the streamed poses slip 6 cm sideways at frame 10; only frame 9 -> 10's consecutive edge carries the slip,
     # and the edges that span it (frames up to 4 apart) pull the graph back (no wheel-odometry edges here)
