@@ -1,2 +1,2 @@
-# FGR (FPFH) of each frame onto a local map of the last frames, guarded by fitness and jump checks.
+# FGR (FPFH) of each frame onto the last keyframe (its FPFH computed once), guarded by fitness and jump checks.
 method: fgr

@@ -88,8 +88,7 @@ class PathConfig:
     explore_min_gain_m2: float = 0.5
     #: Explore path: coverage passes. Once the floor is covered, a new pass forgets what was seen and covers it
     #: again from where the robot stands, so objects are seen a second time, from other places and sides
-    #: (frames allowing). Two passes against one on miniroom:1-5 (ground-truth poses): oracle OMQ 0.802 against
-    #: 0.784, lift2d 0.616 against 0.549, in 217-366 frames against 138-205.
+    #: (frames allowing). One pass against two: reports/detectors.md, "The robot's path".
     explore_passes: int = 2
     mount: MountConfig = field(default_factory=MountConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)

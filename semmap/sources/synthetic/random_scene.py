@@ -4,23 +4,13 @@ A random layout is written as a BenchBot ground-truth map (environment ``random:
 downstream (scene dressing, rendering, OMQ) treats it exactly like a twin. Furniture stands on the floor
 against the walls or in the room (TVs and small plants also on tops, basin sinks at counter height); small
 objects stand on furniture tops or on the floor; objects placed above the floor with nothing below get
-supports from the scene dresser, as in the twins. Version 2 (2026-12-14) widened the sizes and placements to
-cover the per-class statistics of BenchBot's ground truths (low chairs, stools, coffee tables and toilet bowls;
-TVs, plants and basins above the floor), which version 1 never drew. Version 3 (2026-12-15) pushes chairs in
-at tables, their boxes overlapping the table's footprint: 15 of the 57 chairs in BenchBot's ground truths do,
-and version 2 kept every piece of furniture apart. Version 4 (2026-12-15) draws half of the classes from the
-class frequencies of BenchBot's bundled ground truths instead of uniformly (``benchbot_class_share``: there
-chairs, bowls, plants, books, tables, cups and bottles are 73 % of the objects) and puts more objects in a room
-(6-14 pieces of furniture and 12-28 small objects instead of 4-10 and 6-16: a BenchBot miniroom holds 16-19
-objects in 16 m2). Version 5 (2026-12-21) gives half of the objects the box of a random BenchBot object of
-their class, jittered (``benchbot_size_share``): the catalogue's size ranges cover only 170 of BenchBot's 340
-single objects (none of its 28 cups, 9 sinks or 7 clocks), and BenchBot labels 29 of its 38 books as stacks or
-rows, which no earlier version drew. Version 6 (2026-12-21) puts a share of the small objects into two or three
-dense clusters (``cluster_share``): on a table top or on a counter along a wall, a few centimetres apart, as
-BenchBot sets its tables and kitchen counters (house:1 has 11 bowls, cups and bottles on one table, most 0.2-0.3 m
-apart); version 5 spread them over every top and wall, and the ``bev`` network found none of the twins' 28 cups.
-``cluster_share=0`` gives version 5's layouts seed for seed, ``benchbot_size_share=0`` with it version 4's, and
-with ``benchbot_class_share=0`` and the old count ranges, version 3's.
+supports from the scene dresser, as in the twins. The ranges follow the per-class statistics of BenchBot's
+ground truths: BenchBot-like heights, chairs pushed in at tables, half of the class draws from BenchBot's class
+frequencies (``benchbot_class_share``), half of the objects sized as a random BenchBot object of their class
+(``benchbot_size_share``), and small objects set in dense clusters on tables and counters (``cluster_share``).
+Each of these is the step of one layout version; ``cluster_share=0`` gives version 5's layouts seed for seed,
+``benchbot_size_share=0`` with it version 4's, and with ``benchbot_class_share=0`` and the old count ranges,
+version 3's. What each version added and changed: reports/training.md.
 No twin layout is reused. ``layout_key`` names a configuration, so caches of rendered rooms never mix two.
 """
 
