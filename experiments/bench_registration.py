@@ -254,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
                              "the method's own settings)")
     parser.add_argument("--csv", help="also write the table to this CSV file")
     args = parser.parse_args(argv)
+    commit = checkout_commit(Path(__file__).resolve().parents[1])   # the code that runs, before any edit
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
     rows = []
@@ -307,8 +308,7 @@ def main(argv: list[str] | None = None) -> int:
                      "frames/s; fgr_icp >= 15 frames/s and <= 0.05 m mean; cost ratio <= 1.3 for incremental variants)\n"
                      + markdown(table, digits=4) + "\n")
     if args.csv:
-        report_columns(table).assign(commit=checkout_commit(Path(__file__).resolve().parents[1])).to_csv(
-            args.csv, index=False)
+        report_columns(table).assign(commit=commit).to_csv(args.csv, index=False)
     return 0
 
 

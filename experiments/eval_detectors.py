@@ -181,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                              "of registering again (new detectors or weights on the same poses)")
     parser.add_argument("--table-only", action="store_true", help="do not run, only collect and print")
     args = parser.parse_args(argv)
+    commit = checkout_commit(Path(__file__).resolve().parents[1])   # the code that runs, before any edit
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     out = args.out.resolve()
     common = [f"scene={','.join(args.scenes)}", *args.overrides,
@@ -231,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                  markdown(tum)]
     report = "\n".join(text)
     atomic_write_text(out / "eval_detectors.md", report + "\n")
-    table["commit"] = checkout_commit(Path(__file__).resolve().parents[1])
+    table["commit"] = commit
     atomic_write_text(out / "eval_detectors.csv", table.to_csv(index=False))
     sys.stdout.write(report + "\n")
     return 0
