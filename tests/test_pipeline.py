@@ -229,5 +229,4 @@ def test_a_finished_run_counts_as_done_only_while_its_detector_weights_are_uncha
     assert config_hash(_job_config(["detector=bev", f"detector.weights={weights}"])) == before
     assert model_files("bev") == [bundled_weights_path()] and model_files("oracle") == []
     assert [p.name for p in model_files("lift2d")] == ["lift2d_calibration.json"]
-    assert [p.name for p in model_files("geometric", class_prior="benchbot")] == ["geometric.npz",
-                                                                                 "training_class_counts.json"]
+    assert [p.name for p in model_files("geometric", class_prior="benchbot")] == ["geometric.npz", "card.json"]

@@ -13,14 +13,14 @@ import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
 from semmap.detection.classes import CLASS_LIST, OBJECT_CLASSES
-from semmap.detection.priors import CLASS_PRIORS, apply_class_prior
+from semmap.detection.models import bundled_file
+from semmap.detection.priors import CLASS_PRIORS, FLAT, apply_class_prior, fitted_prior
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
@@ -54,8 +54,8 @@ class DetectorSettings:
     name: str = "oracle"
     #: Classes the detector may report; empty = all 30. Others are dropped (the report's VoteNet knew 5).
     classes: list[str] = field(default_factory=list)
-    #: ``calibrated``: the detector's class scores through its fitted calibration (``semmap/data/weights/
-    #: <name>_calibration.json``, made by ``experiments/calibrate_detector.py``; mass moves to background on
+    #: ``calibrated``: the detector's class scores through its fitted calibration (``semmap/data/models/
+    #: <name>_calibration/``, made by ``experiments/calibrate_detector.py``; mass moves to background on
     #: doubtful objects); ``scores``: the raw scores, sharpened or softened by ``temperature``;
     #: ``one_hot``: the top class alone at probability ``one_hot_confidence`` (the report's labels).
     labels: str = "calibrated"
@@ -124,17 +124,17 @@ class Detector:
     The class attributes are what the registry (``semmap.detection.registry``) derives its lists from.
     """
 
-    #: The class prior the detector's bundled model was fitted under (``semmap.detection.priors.FITTED_PRIORS``);
-    #: ``finalise`` moves its probabilities from it to ``detector.class_prior``.
-    fitted_prior: ClassVar[str] = "flat"
-    #: The file of the detector's bundled weights in ``semmap/data/weights/``, which it loads unless
-    #: ``detector.weights`` names others; empty: the detector loads no weights.
-    weights_file: ClassVar[str] = ""
+    #: The bundled model (``semmap/data/models/<model>/``, ``semmap.detection.models``) whose weights the detector
+    #: loads unless ``detector.weights`` names others; empty: the detector loads no weights.
+    bundled_model: ClassVar[str] = ""
     #: Whether an ``ensemble`` may combine it: a learned detector of the map's points alone.
     ensemble_member: ClassVar[bool] = False
 
     def __init__(self, config: DetectorSettings):
         self.config = config
+        #: The class prior its probabilities were fitted under (a card's ``class_prior``; ``finalise`` moves them
+        #: from it to ``detector.class_prior``): its weights' card, or flat for a detector without weights.
+        self.fitted_prior = fitted_prior(self.bundled_model, config.weights) if self.bundled_model else FLAT
 
     @classmethod
     def build(cls, config: DetectorSettings, registry: Mapping[str, type[Detector]]) -> Detector:
@@ -145,9 +145,7 @@ class Detector:
     @classmethod
     def bundled_weights_path(cls) -> Path | None:
         """Where the detector's bundled weights live (None: it loads none)."""
-        if not cls.weights_file:
-            return None
-        return Path(str(resources.files("semmap") / "data" / "weights" / cls.weights_file))
+        return bundled_file(cls.bundled_model) if cls.bundled_model else None
 
     def check(self, frame: Frame) -> None:
         """Raise ``InputError`` if this detector cannot read the scene's frames (``frame`` is its first). The
@@ -180,15 +178,15 @@ class PointMapDetector(Detector):
 
 
 def finalise(config: DetectorSettings, centroids: np.ndarray, extents: np.ndarray, scores: np.ndarray,
-             support: np.ndarray | None = None, calibration=None, fitted_prior: str = "flat") -> ObjectMap:
+             support: np.ndarray | None = None, calibration=None, prior: dict | None = None) -> ObjectMap:
     """An ``ObjectMap`` from per-object class scores (N, 30) that sum to at most 1 per row.
 
     Applies the config's class restriction (scores of other classes are zeroed; objects left with none are
     dropped), then its label mode: ``one_hot``, ``scores`` (tempered by ``temperature``) or ``calibrated``
     (``calibration.apply(scores, support)``; without a calibration, as ``scores``). The class prior
     (``class_prior``) moves the probabilities last, after calibration (the calibration was fitted under the
-    training rooms' prior), and before the arg-max of ``one_hot``; ``fitted_prior`` is the prior the detector
-    was fitted under (its class's ``Detector.fitted_prior``).
+    training rooms' prior), and before the arg-max of ``one_hot``; ``prior`` is the prior the detector was
+    fitted under (its ``Detector.fitted_prior``, from its model's card; None: flat).
     """
     scores = np.asarray(scores, float).reshape(-1, len(OBJECT_CLASSES))
     support = np.ones(len(scores)) if support is None else np.asarray(support, float)
@@ -198,7 +196,7 @@ def finalise(config: DetectorSettings, centroids: np.ndarray, extents: np.ndarra
     centroids, extents = np.asarray(centroids).reshape(-1, 3)[keep], np.asarray(extents).reshape(-1, 3)[keep]
     scores, support = scores[keep], support[keep]
     if config.labels == "one_hot":
-        top = apply_class_prior(scores, config.class_prior, fitted_prior, config.class_prior_exclude).argmax(1)
+        top = apply_class_prior(scores, config.class_prior, prior or FLAT, config.class_prior_exclude).argmax(1)
         probs = np.zeros_like(scores)
         probs[np.arange(len(scores)), top] = config.one_hot_confidence
     elif config.labels == "calibrated" and calibration is not None:
@@ -206,7 +204,7 @@ def finalise(config: DetectorSettings, centroids: np.ndarray, extents: np.ndarra
     else:
         probs = temper(scores, config.temperature)
     if config.labels != "one_hot":
-        probs = apply_class_prior(probs, config.class_prior, fitted_prior, config.class_prior_exclude)
+        probs = apply_class_prior(probs, config.class_prior, prior or FLAT, config.class_prior_exclude)
     full = np.zeros((len(probs), len(CLASS_LIST)))
     full[:, :len(OBJECT_CLASSES)] = probs
     return ObjectMap(CLASS_LIST, centroids, extents, full)

@@ -33,9 +33,10 @@ most ``mapping.point_budget`` of them, world frame, z up) and runs five steps:
    and stored with the weights: ``p(object) = sigmoid(a logit(s) + b)`` times ``softmax(logit(h) / T)``.
    Either goes to ``finalise``, which applies ``temperature``, the class restriction and the label mode.
 
-The weights (``semmap/data/weights/bev.pt``: a ``torch.save`` of the state dict in float16 with the grid
-constants, architecture, calibration and threshold; loaded with ``weights_only=True``) are made by
-``experiments/train_detector.py`` on random rooms only (``bev.md`` and ``bev_train.log`` beside them).
+The weights (the bundled model ``bev``, ``semmap/data/models/bev/``: a ``torch.save`` of the state dict in
+float16 with the grid constants, architecture, calibration and threshold, loaded with ``weights_only=True``;
+its ``card.json`` says how it was made) come from ``experiments/train_detector.py`` on random rooms only
+(reports/training.md).
 Inference is pure PyTorch on the CPU.
 """
 
@@ -95,11 +96,8 @@ MIN_SIGMA = 0.6
 #: Maps with fewer points than this give no objects.
 MIN_MAP_POINTS = 100
 
-WEIGHTS_FILE = "bev.pt"
-
-
 def bundled_weights_path() -> Path:
-    """Where the bundled weights live (``semmap/data/weights/bev.pt``)."""
+    """Where the bundled weights live (``semmap/data/models/bev/``)."""
     return BevDetector.bundled_weights_path()
 
 
@@ -391,7 +389,7 @@ class BevModel:
 
     @classmethod
     def load(cls, path: str | Path = "") -> "BevModel":
-        """The model at ``path``; empty: the bundled ``semmap/data/weights/bev.pt``."""
+        """The model at ``path``; empty: the bundled weights."""
         return cls.from_state(torch.load(Path(path) if path else bundled_weights_path(), map_location="cpu",
                                          weights_only=True))
 
@@ -406,21 +404,21 @@ class BevModel:
         return decode(heat[0].numpy(), reg[0].numpy(), grid, self.threshold), grid
 
 
-def detect_objects(model: BevModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
-    """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``."""
+def detect_objects(model: BevModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray,
+                   prior: dict | None = None) -> ObjectMap:
+    """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``
+    (``prior``: the class prior the weights were fitted under, from their card)."""
     if len(points) < MIN_MAP_POINTS:
-        return finalise(config, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(OBJECT_CLASSES))),
-                        fitted_prior=BevDetector.fitted_prior)
+        return finalise(config, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(OBJECT_CLASSES))), prior=prior)
     det, _ = model.predict(points, colors)
     scores = model.calibration.apply(det) if config.labels == "calibrated" else raw_scores(det)
-    return finalise(config, det.centroids, det.extents, scores, fitted_prior=BevDetector.fitted_prior)
+    return finalise(config, det.centroids, det.extents, scores, prior=prior)
 
 
 class BevDetector(PointMapDetector):
     """Height slices and colour on a BEV grid, a U-Net-lite, CenterPoint-style heatmaps and box regression."""
 
-    weights_file = WEIGHTS_FILE
-    fitted_prior = "training"
+    bundled_model = "bev"
     ensemble_member = True
 
     def __init__(self, config: DetectorSettings):
@@ -428,4 +426,4 @@ class BevDetector(PointMapDetector):
         self.model = BevModel.load(config.weights)
 
     def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
-        return detect_objects(self.model, self.config, points, colors)
+        return detect_objects(self.model, self.config, points, colors, self.fitted_prior)

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
 from semmap.detection.base import temper
+from semmap.detection.models import bundled_file, card_path
 from semmap.errors import InputError
 
 
@@ -66,15 +66,21 @@ class Calibration:
             raise InputError(f"missing or non-numeric calibration value ({err})", field=str(err), path=path) from None
 
 
-def bundled_calibration_path(detector: str) -> Path:
-    """Where ``detector``'s committed calibration lives (``semmap/data/weights/<detector>_calibration.json``)."""
-    return Path(str(resources.files("semmap").joinpath(f"data/weights/{detector}_calibration.json")))
+def calibration_model(detector: str) -> str:
+    """The name of ``detector``'s bundled calibration model (``semmap/data/models/<detector>_calibration/``)."""
+    return f"{detector}_calibration"
+
+
+def bundled_calibration_path(detector: str) -> Path | None:
+    """Where ``detector``'s committed calibration lives (None: it has none)."""
+    name = calibration_model(detector)
+    return bundled_file(name) if card_path(name).is_file() else None
 
 
 def bundled_calibration(detector: str) -> Calibration | None:
     """The committed calibration of ``detector``, if it has one."""
     path = bundled_calibration_path(detector)
-    return Calibration.load(path) if path.is_file() else None
+    return Calibration.load(path) if path else None
 
 
 def fit(scores: np.ndarray, support: np.ndarray, targets: np.ndarray) -> tuple[Calibration, float, float]:

@@ -5,7 +5,7 @@ bev and geometric fail on different objects: on the twins bev's matches are wort
 bev's 5 cm cells but are clusters of their own once the planes they stand on are removed. The ensemble runs
 every member on the same budgeted map points and keeps each member's objects whose top class is routed to
 it. The routing (class -> member) is fitted on random validation rooms by ``experiments/fit_ensemble.py`` and
-bundled as ``semmap/data/weights/ensemble.json`` (its note ``ensemble.md``); ``detector.weights`` names
+bundled as the model ``ensemble`` (``semmap/data/models/ensemble/``, with its card); ``detector.weights`` names
 another routing file. Members load their bundled weights and apply the ensemble's label settings
 (``labels``, ``classes``, ``class_prior``) under their own names, so each is moved from its own training prior.
 Which detectors may be members, and their classes, come from the registry (``semmap.detection.registry``,
@@ -25,11 +25,8 @@ from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, Detector, Detector
 from semmap.errors import InputError
 from semmap.types import ObjectMap
 
-WEIGHTS_FILE = "ensemble.json"
-
-
 def bundled_weights_path() -> Path:
-    """Where the bundled routing lives (``semmap/data/weights/ensemble.json``)."""
+    """Where the bundled routing lives (``semmap/data/models/ensemble/``)."""
     return EnsembleDetector.bundled_weights_path()
 
 
@@ -75,7 +72,7 @@ def route(maps: dict[str, ObjectMap], routing: dict[str, str]) -> ObjectMap:
 class EnsembleDetector(PointMapDetector):
     """Every member on the same map points; each class from the member it is routed to."""
 
-    weights_file = WEIGHTS_FILE
+    bundled_model = "ensemble"
 
     def __init__(self, config: DetectorSettings, routing: dict[str, str], members: Mapping[str, PointMapDetector]):
         super().__init__(config)

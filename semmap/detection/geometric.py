@@ -44,8 +44,9 @@ of them, world frame, z up):
    1 - p(not an object), the rest being background mass) go to ``finalise``, which applies
    ``config.temperature`` (default 1: unchanged), the class restriction and the label mode.
 
-The weights (``semmap/data/weights/geometric.npz``, made by ``experiments/train_geometric.py``; see
-``geometric.md`` beside them) are plain numpy arrays, so inference needs neither torch nor a network.
+The weights (the bundled model ``geometric``, ``semmap/data/models/geometric/``, made by
+``experiments/train_geometric.py``; its ``card.json`` says how) are plain numpy arrays, so inference needs
+neither torch nor a network.
 """
 
 from __future__ import annotations
@@ -110,11 +111,8 @@ SPLIT_CONFIDENCE = 0.5
 #: Largest grid (cells) the clustering allocates; bigger scenes are clustered at a coarser voxel.
 MAX_GRID_CELLS = 40_000_000
 
-WEIGHTS_FILE = "geometric.npz"
-
-
 def bundled_weights_path() -> Path:
-    """Where the bundled classifier weights live (``semmap/data/weights/geometric.npz``)."""
+    """Where the bundled classifier weights live (``semmap/data/models/geometric/``)."""
     return GeometricDetector.bundled_weights_path()
 
 
@@ -460,11 +458,8 @@ class GeometricClassifier:
 
     @classmethod
     def load(cls, path: str | Path = "") -> "GeometricClassifier":
-        """The classifier at ``path``; empty: the bundled ``semmap/data/weights/geometric.npz``."""
-        if path:
-            with np.load(Path(path), allow_pickle=False) as data:
-                return cls(dict(data))
-        with np.load(bundled_weights_path(), allow_pickle=False) as data:
+        """The classifier at ``path``; empty: the bundled weights."""
+        with np.load(Path(path) if path else bundled_weights_path(), allow_pickle=False) as data:
             return cls(dict(data))
 
     def logits(self, features: np.ndarray) -> np.ndarray:
@@ -486,8 +481,7 @@ class GeometricClassifier:
 class GeometricDetector(PointMapDetector):
     """Plane removal, connected-component clusters, cuboids, and an MLP over shape and colour features."""
 
-    weights_file = WEIGHTS_FILE
-    fitted_prior = "training"
+    bundled_model = "geometric"
     ensemble_member = True
 
     def __init__(self, config: DetectorSettings):
@@ -501,7 +495,7 @@ class GeometricDetector(PointMapDetector):
         probs = self.classifier.probabilities(seg.features) if len(seg) else np.zeros((0, len(CLASSIFIER_LABELS)))
         keep = select_candidates(seg, 1.0 - probs[:, -1])
         scores = probs[keep, :len(OBJECT_CLASSES)]
-        result = finalise(self.config, seg.centroids[keep], seg.extents[keep], scores, fitted_prior=self.fitted_prior)
+        result = finalise(self.config, seg.centroids[keep], seg.extents[keep], scores, prior=self.fitted_prior)
         log.debug("geometric: %d points, %d structure planes (%s), %d clusters, %d objects in %.2f s "
                   "(segmentation %.2f s)", len(points), len(seg.structure.planes),
                   ",".join(p.kind for p in seg.structure.planes), int(np.sum(seg.role == WHOLE)), len(result),

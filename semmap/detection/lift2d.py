@@ -29,9 +29,10 @@ import numpy as np
 from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, Detector, DetectorSettings, finalise, floor_height
-from semmap.detection.calibration import bundled_calibration
+from semmap.detection.calibration import bundled_calibration, calibration_model
 from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
                                      object_boxes)
+from semmap.detection.priors import fitted_prior
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -211,6 +212,8 @@ class Lift2dDetector(Detector):
         super().__init__(config)
         self.provider = load_provider(config.mask_provider, config)
         self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
+        #: Its labels were fitted with its calibration: the prior is its calibration card's.
+        self.fitted_prior = fitted_prior(calibration_model("lift2d"))
         self._objects: list[FusedObject] = []
         self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
 
@@ -272,4 +275,5 @@ class Lift2dDetector(Detector):
         return object_boxes(self._objects, self.config, floor_z)
 
     def detect(self, world) -> ObjectMap:
-        return finalise(self.config, *self.candidates(floor_height(world.heights())), self.calibration)
+        return finalise(self.config, *self.candidates(floor_height(world.heights())), self.calibration,
+                        prior=self.fitted_prior)

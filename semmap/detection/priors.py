@@ -12,53 +12,59 @@ that to each object's class distribution and keeps its total mass, so the backgr
 
 ``detector.class_prior=benchbot`` takes the new prior from the bundled BenchBot ground truths, leaving out
 the environment being mapped (``exclude``; the pipeline passes the run's own), so a twin's score never uses
-its own class counts. The training prior is counted once from the training layouts
-(``experiments/count_training_classes.py`` writes ``semmap/data/weights/training_class_counts.json``;
-a test recounts it) for the detectors trained on those layouts; lift2d's calibration and votenet were fitted on
-version 2 rooms, which drew every class equally often, so theirs is taken as flat. Each detector class says
-which it was fitted under (``Detector.fitted_prior``, one of ``FITTED_PRIORS``) and ``finalise`` passes it here.
-Both priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
+its own class counts. The prior a model was fitted under is read from its card (``semmap.detection.models``):
+``{"kind": "counts", ...}`` with the class counts of its training layouts (the training scripts count them; a
+test recounts them), or ``{"kind": "flat"}`` where every class was drawn equally often. A detector's weights
+given by ``detector.weights`` take the card beside them, or the bundled model's where they have none. Both
+priors are smoothed by ``SMOOTHING`` objects per class, so no class is ruled out.
 """
 
 from __future__ import annotations
 
-import json
+import logging
 from collections import Counter
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from semmap.detection.classes import OBJECT_CLASSES
+from semmap.detection.models import CARD, card_beside, card_path, load_card
+
+log = logging.getLogger(__name__)
 
 #: ``detector.class_prior`` values.
 CLASS_PRIORS = ("none", "benchbot")
 
 #: Pseudo-count added to every class of both priors.
 SMOOTHING = 0.5
-#: The random layout seeds the bundled ``geometric`` and ``bev`` weights were trained on.
-TRAINING_SEEDS = range(1000, 1300)
-#: The class priors a detector's bundled model may have been fitted under: ``training``, the counted training
-#: layouts (``TRAINING_SEEDS`` at the current layout version); ``flat``, every class equally often.
-FITTED_PRIORS = ("flat", "training")
+#: The kinds of a card's ``class_prior``: ``counts``, the class counts of the training layouts; ``flat``, every
+#: class equally often.
+FITTED_PRIORS = ("counts", "flat")
+#: The prior of a detector whose probabilities no model fitted (oracle, none).
+FLAT = {"kind": "flat"}
 
 
-def training_counts_path() -> Path:
-    """``semmap/data/weights/training_class_counts.json``: the class counts of the training layouts."""
-    return Path(str(resources.files("semmap") / "data" / "weights" / "training_class_counts.json"))
+def prior_card(model: str, weights: str | Path = "") -> tuple[Path, dict]:
+    """The card (its path and contents) that states the prior of bundled model ``model``, or of the weights
+    ``weights`` that stand in for it: the card beside them, else the bundled model's."""
+    if weights:
+        card = card_beside(weights)
+        if card is not None:
+            return Path(weights).parent / CARD, card
+        log.info("no card beside %s: taking the class prior of the bundled %s", weights, model)
+    return card_path(model), load_card(model)
+
+
+def fitted_prior(model: str, weights: str | Path = "") -> dict | None:
+    """The class prior (a card's ``class_prior``) that bundled model ``model``, or the weights ``weights`` in
+    its place, was fitted under."""
+    return prior_card(model, weights)[1]["class_prior"]
 
 
 def _normalised(counts: dict[str, int] | Counter) -> np.ndarray:
     prior = np.array([counts.get(name, 0) for name in OBJECT_CLASSES], float) + SMOOTHING
     return prior / prior.sum()
-
-
-@lru_cache(maxsize=1)
-def training_prior() -> np.ndarray:
-    """The class prior (over ``OBJECT_CLASSES``) of the training layouts, from the bundled counts."""
-    data = json.loads(training_counts_path().read_text())
-    return _normalised(data["counts"])
 
 
 @lru_cache(maxsize=16)
@@ -80,18 +86,19 @@ def shift_prior(probs: np.ndarray, target: np.ndarray, source: np.ndarray) -> np
     return np.where(total > 0, weighted / np.where(total > 0, total, 1.0) * mass, 0.0)
 
 
-def source_prior(fitted: str) -> np.ndarray:
-    """The class prior named by ``fitted`` (``FITTED_PRIORS``): the counted training layouts' or a flat one."""
-    if fitted == "training":
-        return training_prior()
-    if fitted == "flat":
+def source_prior(fitted: dict | None) -> np.ndarray:
+    """The class prior (over ``OBJECT_CLASSES``) of a card's ``class_prior`` (``FITTED_PRIORS``)."""
+    kind = fitted.get("kind") if isinstance(fitted, dict) else None
+    if kind == "counts":
+        return _normalised(fitted["counts"])
+    if kind == "flat":
         return np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
-    raise ValueError(f"a detector's fitted prior must be one of {FITTED_PRIORS}, got {fitted!r}")
+    raise ValueError(f"a model's class prior must be of a kind in {FITTED_PRIORS}, got {fitted!r}")
 
 
-def apply_class_prior(probs: np.ndarray, name: str, fitted: str, exclude: str = "") -> np.ndarray:
-    """``probs`` of a detector fitted under the prior ``fitted`` (``FITTED_PRIORS``) moved to the class prior
-    ``name`` (``CLASS_PRIORS``); ``none`` returns them as they are."""
+def apply_class_prior(probs: np.ndarray, name: str, fitted: dict | None, exclude: str = "") -> np.ndarray:
+    """``probs`` of a model fitted under the prior ``fitted`` (a card's ``class_prior``) moved to the class
+    prior ``name`` (``CLASS_PRIORS``); ``none`` returns them as they are."""
     if name == "none":
         return probs
     if name == "benchbot":

@@ -1,7 +1,7 @@
 """The registry of detectors (``detector.name`` -> class), and the config that names one.
 
 ``REGISTRY`` is the one place a detector is added. The lists the rest of the package needs follow from it and
-from the classes' own attributes (``Detector.weights_file``, ``ensemble_member``, ``fitted_prior``):
+from the classes' own attributes (``Detector.bundled_model``, ``ensemble_member``):
 ``DETECTORS``, ``LEARNED`` and ``ENSEMBLE_MEMBERS``. ``DetectorConfig`` checks ``detector.name`` against it, and
 ``make_detector`` builds from it. This module imports the detectors; none of them imports it (the ensemble is
 handed the registry when it is built), so the detection modules import one another without a cycle
@@ -15,12 +15,12 @@ from pathlib import Path
 
 from semmap.detection.base import Detector, DetectorSettings, NoDetector
 from semmap.detection.bev import BevDetector
-from semmap.detection.calibration import bundled_calibration_path
+from semmap.detection.calibration import bundled_calibration_path, calibration_model
 from semmap.detection.ensemble import EnsembleDetector, load_routing, members_of
 from semmap.detection.geometric import GeometricDetector
 from semmap.detection.lift2d import MASK_PROVIDERS, Lift2dDetector
 from semmap.detection.oracle import OracleDetector
-from semmap.detection.priors import training_counts_path
+from semmap.detection.priors import prior_card
 from semmap.detection.votenet import VoteNetDetector
 from semmap.errors import InputError
 
@@ -37,7 +37,7 @@ REGISTRY: dict[str, type[Detector]] = {
 #: Every ``detector.name``.
 DETECTORS = tuple(REGISTRY)
 #: The detectors that load weights (``detector.weights``, or their bundled ones; the ensemble's are its routing).
-LEARNED = tuple(name for name, cls in REGISTRY.items() if cls.weights_file)
+LEARNED = tuple(name for name, cls in REGISTRY.items() if cls.bundled_model)
 #: The detectors an ensemble may combine: the learned detectors of the map's points alone.
 ENSEMBLE_MEMBERS = tuple(name for name, cls in REGISTRY.items() if cls.ensemble_member)
 
@@ -66,18 +66,22 @@ def make_detector(config: DetectorSettings) -> Detector:
 def model_files(name: str, weights: str = "", class_prior: str = "none") -> list[Path]:
     """The files detector ``name``'s results depend on beyond its config: its weights (``weights``, or the
     bundled ones; an ensemble's routing and then its members' files), its bundled calibration, where it has
-    them, and with a ``class_prior`` the training rooms' class counts. A resumed sweep hashes their contents
-    with the config, so retrained weights (or recounted layouts) rerun the jobs that used the old ones."""
+    them, and with a ``class_prior`` the cards that state the prior its models were fitted under. A resumed
+    sweep hashes their contents with the config, so retrained weights (or recounted layouts) rerun the jobs
+    that used the old ones."""
     cls = REGISTRY[name]
     files = []
-    if cls.weights_file:
+    if cls.bundled_model:
         files.append(Path(weights) if weights else cls.bundled_weights_path())
     if cls is EnsembleDetector:
         for member in members_of(load_routing(weights, ENSEMBLE_MEMBERS), ENSEMBLE_MEMBERS):
             files += model_files(member, "", class_prior)
     calibration = bundled_calibration_path(name)
-    if calibration.is_file():
+    if calibration is not None:
         files.append(calibration)
-    if class_prior != "none":
-        files.append(training_counts_path())
-    return list(dict.fromkeys(files))   # the ensemble's members share the class counts
+    if class_prior != "none" and cls is not EnsembleDetector:
+        if cls.bundled_model:
+            files.append(prior_card(cls.bundled_model, weights)[0])
+        elif calibration is not None:
+            files.append(prior_card(calibration_model(name))[0])
+    return list(dict.fromkeys(files))

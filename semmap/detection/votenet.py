@@ -37,10 +37,10 @@ on numpy arrays outside autograd: a farthest-point step over 20k points costs ab
 each group of centres instead of all of them. Everything with weights is torch. VoteNet's CUDA kernels are
 not needed.
 
-The weights (``semmap/data/weights/votenet.pt``: a ``torch.save`` of the float16 state dict with the
-constants it was trained with, the calibration and the threshold; loaded with ``weights_only=True``) are made
-by ``experiments/train_votenet.py`` on random rooms only (``votenet.md`` and ``votenet_train.log`` beside
-them).
+The weights (the bundled model ``votenet``, ``semmap/data/models/votenet/``: a ``torch.save`` of the float16
+state dict with the constants it was trained with, the calibration and the threshold, loaded with
+``weights_only=True``; its ``card.json`` says how it was made) come from ``experiments/train_votenet.py`` on
+random rooms only (reports/training.md).
 """
 
 from __future__ import annotations
@@ -99,11 +99,8 @@ NMS_IOU = 0.25
 #: Smallest and largest box side reported, metres.
 MIN_SIDE, MAX_SIDE = 0.01, 6.0
 
-WEIGHTS_FILE = "votenet.pt"
-
-
 def bundled_weights_path() -> Path:
-    """Where the bundled weights live (``semmap/data/weights/votenet.pt``)."""
+    """Where the bundled weights live (``semmap/data/models/votenet/``)."""
     return VoteNetDetector.bundled_weights_path()
 
 
@@ -370,7 +367,7 @@ class VoteNetModel:
 
     @classmethod
     def load(cls, path: str | Path = "") -> "VoteNetModel":
-        """The model at ``path``; empty: the bundled ``semmap/data/weights/votenet.pt``."""
+        """The model at ``path``; empty: the bundled weights."""
         return cls.from_state(torch.load(Path(path) if path else bundled_weights_path(), map_location="cpu",
                                          weights_only=True))
 
@@ -393,17 +390,19 @@ def _constants() -> dict:
             "proposals": [N_PROPOSALS, PROPOSAL_RADIUS, PROPOSAL_SAMPLES, PROPOSAL_WIDTH]}
 
 
-def detect_objects(model: VoteNetModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
-    """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``."""
+def detect_objects(model: VoteNetModel, config: DetectorSettings, points: np.ndarray, colors: np.ndarray,
+                   prior: dict | None = None) -> ObjectMap:
+    """The object map of a map's points and colours: ``predict``, class scores by label mode, ``finalise``
+    (``prior``: the class prior the weights were fitted under, from their card)."""
     det = model.predict(points, colors, config.seed)
     scores = model.calibration.apply(det) if config.labels == "calibrated" else raw_scores(det)
-    return finalise(config, det.centroids, det.extents, scores)
+    return finalise(config, det.centroids, det.extents, scores, prior=prior)
 
 
 class VoteNetDetector(PointMapDetector):
     """PointNet++ backbone, Hough voting and vote-cluster proposals on points drawn from the map."""
 
-    weights_file = WEIGHTS_FILE
+    bundled_model = "votenet"
     ensemble_member = True
 
     def __init__(self, config: DetectorSettings):
@@ -411,4 +410,4 @@ class VoteNetDetector(PointMapDetector):
         self.model = VoteNetModel.load(config.weights)
 
     def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
-        return detect_objects(self.model, self.config, points, colors)
+        return detect_objects(self.model, self.config, points, colors, self.fitted_prior)

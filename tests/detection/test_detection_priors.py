@@ -1,20 +1,19 @@
 """The class prior: label shift from the random training rooms to BenchBot's scenes, without a scene's own
-counts, and the bundled training counts in step with the layouts."""
+counts, and the training counts in the models' cards in step with the layouts."""
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 
 import numpy as np
 import pytest
 
-from semmap.detection import REGISTRY, DetectorConfig
+from semmap.detection import DetectorConfig, make_detector
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, finalise
-from semmap.detection.priors import (SMOOTHING, TRAINING_SEEDS, apply_class_prior, benchbot_prior, shift_prior,
-                                     training_counts_path, training_prior)
+from semmap.detection.models import BUNDLED, load_card
+from semmap.detection.priors import SMOOTHING, apply_class_prior, benchbot_prior, shift_prior, source_prior
 from semmap.io.benchbot import load_ground_truths
-from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, class_counts
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION, class_counts, parse_room_config
 
 CHAIR, CAKE = OBJECT_CLASSES.index("chair"), OBJECT_CLASSES.index("cake")
 
@@ -46,44 +45,56 @@ def test_the_benchbot_prior_leaves_the_excluded_environment_out():
     assert everything.min() > 0 and without[CAKE] < without[CHAIR]   # smoothed: nothing ruled out
 
 
-def test_bundled_training_counts_are_those_of_the_training_layouts():
-    doc = json.loads(training_counts_path().read_text())
-    assert doc["layout_version"] == LAYOUT_VERSION, "rerun experiments/count_training_classes.py"
-    assert doc["seeds"] == [TRAINING_SEEDS.start, TRAINING_SEEDS.stop - 1]
-    assert doc["counts"] == class_counts(TRAINING_SEEDS)
-    assert training_prior().shape == (len(OBJECT_CLASSES),)
+def _training_prior() -> np.ndarray:
+    return source_prior(load_card("geometric")["class_prior"])
+
+
+def test_the_cards_training_counts_are_those_of_the_training_layouts():
+    """Every card with counted training layouts of the current layout version (geometric's and bev's) holds
+    the counts its layouts give, drawn again."""
+    counted = [load_card(name) for name in BUNDLED if (load_card(name)["class_prior"] or {}).get("kind") == "counts"]
+    assert {card["name"] for card in counted} >= {"geometric", "bev"}
+    for card in counted:
+        prior = card["class_prior"]
+        assert prior["layout_version"] == LAYOUT_VERSION, f"{card['name']} was fitted on older layouts"
+        assert prior["seeds"] == card["training_data"]["train_seeds"]
+        config = parse_room_config([f"{k}={v}" for k, v in prior["layout"].items()])
+        assert prior["counts"] == class_counts(range(prior["seeds"][0], prior["seeds"][1] + 1), config)
+    assert _training_prior().shape == (len(OBJECT_CLASSES),)
 
 
 def test_finalise_moves_calibrated_probabilities_to_the_benchbot_prior_and_one_hot_follows_it():
     scores = np.zeros((1, len(OBJECT_CLASSES)))
     scores[0, [CHAIR, CAKE]] = [0.35, 0.45]   # cake on top under the training rooms' prior
     boxes = np.zeros((1, 3)), np.ones((1, 3))
-    fitted = REGISTRY["geometric"].fitted_prior
-    plain = finalise(DetectorConfig(name="geometric", labels="scores"), *boxes, scores, fitted_prior=fitted)
+    fitted = make_detector(DetectorConfig(name="geometric")).fitted_prior
+    plain = finalise(DetectorConfig(name="geometric", labels="scores"), *boxes, scores, prior=fitted)
     shifted = finalise(DetectorConfig(name="geometric", labels="scores", class_prior="benchbot",
-                                      class_prior_exclude="miniroom:1"), *boxes, scores, fitted_prior=fitted)
+                                      class_prior_exclude="miniroom:1"), *boxes, scores, prior=fitted)
     assert CLASS_LIST[plain.label_probs[0].argmax()] == "cake"
     assert CLASS_LIST[shifted.label_probs[0].argmax()] == "chair"   # BenchBot has chairs, no cakes
     assert shifted.label_probs[0].sum() == pytest.approx(0.8)
     np.testing.assert_allclose(shifted.label_probs[0, :len(OBJECT_CLASSES)],
-                               apply_class_prior(scores, "benchbot", "training", "miniroom:1")[0])
+                               apply_class_prior(scores, "benchbot", load_card("geometric")["class_prior"], "miniroom:1")[0])
     one_hot = finalise(DetectorConfig(name="geometric", labels="one_hot", class_prior="benchbot"), *boxes, scores,
-                       fitted_prior=fitted)
+                       prior=fitted)
     assert CLASS_LIST[one_hot.label_probs[0].argmax()] == "chair"
 
 
 def test_each_detector_is_shifted_from_the_prior_it_was_fitted_under():
     """geometric and bev were trained on the counted layouts; lift2d's calibration and votenet on rooms that
-    drew every class equally often, so their source prior is flat."""
+    drew every class equally often, so their source prior is flat (each as its card says)."""
     probs = np.full((2, len(OBJECT_CLASSES)), 0.02)
     flat = np.full(len(OBJECT_CLASSES), 1.0 / len(OBJECT_CLASSES))
     for detector in ("lift2d", "votenet", "oracle"):
-        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", REGISTRY[detector].fitted_prior),
+        fitted = make_detector(DetectorConfig(name=detector)).fitted_prior
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", fitted),
                                    shift_prior(probs, benchbot_prior(), flat))
     for detector in ("geometric", "bev"):
-        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", REGISTRY[detector].fitted_prior),
-                                   shift_prior(probs, benchbot_prior(), training_prior()))
-    assert not np.allclose(training_prior(), flat)
+        fitted = make_detector(DetectorConfig(name=detector)).fitted_prior
+        np.testing.assert_allclose(apply_class_prior(probs, "benchbot", fitted),
+                                   shift_prior(probs, benchbot_prior(), _training_prior()))
+    assert not np.allclose(_training_prior(), flat)
 
 
 def test_an_unknown_class_prior_is_rejected():

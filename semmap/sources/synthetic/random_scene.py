@@ -178,12 +178,12 @@ def _free(box_lo, box_hi, placed, pad) -> bool:
     return all(np.any(box_hi + pad <= lo) or np.any(box_lo - pad >= hi) for lo, hi in placed)
 
 
-def class_counts(seeds) -> dict[str, int]:
-    """Objects per object class (every one of ``DEFAULT_CLASS_LIST`` but background) in the default random
-    layouts of ``seeds``: the layouts only, nothing is rendered."""
+def class_counts(seeds, config: RandomRoomConfig | None = None) -> dict[str, int]:
+    """Objects per object class (every one of ``DEFAULT_CLASS_LIST`` but background) in the random layouts of
+    ``seeds`` (``config``; None: the defaults): the layouts only, nothing is rendered."""
     counts: Counter[str] = Counter()
     for seed in seeds:
-        counts.update(random_ground_truth(seed).classes)
+        counts.update(random_ground_truth(seed, config).classes)
     return {name: int(counts[name]) for name in DEFAULT_CLASS_LIST if name != "background"}
 
 
