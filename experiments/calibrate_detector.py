@@ -8,8 +8,9 @@ Each room is rendered along the active path with the default Kinect noise, the d
 ground-truth poses with its configured (degraded) masks, and every candidate object is labelled with the
 class of the ground-truth box it overlaps most (IoU >= 0.25) or background. The calibration
 (``semmap.detection.calibration``) is fitted on the fit rooms; the evaluation rooms are then scored with
-one-hot labels (the report's 0.9 and 1.0), raw scores and calibrated probabilities. Writes
-``semmap/data/weights/<detector>_calibration.json`` and a ``.md`` note with the table, unless --dry-run.
+one-hot labels (the report's 0.9 and 1.0), raw scores and calibrated probabilities. Writes the bundled model
+``<detector>_calibration`` (``semmap/data/models/<detector>_calibration/``: the calibration and its
+``card.json``) and a ``.md`` note with the table (``outputs/training/``), unless --dry-run.
 """
 
 from __future__ import annotations
@@ -28,15 +29,20 @@ from tqdm import tqdm
 from semmap.config import compose_config
 from semmap.detection import make_detector
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, finalise
-from semmap.detection.calibration import fit
+from semmap.detection.calibration import calibration_model, fit
+from semmap.detection.models import write_card
 from semmap.evaluation.omq import ClassVocabulary, combine, score_map
 from semmap.io.files import atomic_write_text
 from semmap.pipeline import PipelineConfig
 from semmap.sources import open_source
+from semmap.sources.synthetic.random_scene import LAYOUT_VERSION
 from semmap.tables import markdown
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from train_detector import RUN_DIR, counted_prior, git_commit, layout_fields  # noqa: E402  (not a package)
+
 log = logging.getLogger("calibrate_detector")
-WEIGHTS = Path(__file__).resolve().parents[1] / "semmap" / "data" / "weights"
+MODELS = Path(__file__).resolve().parents[1] / "semmap" / "data" / "models"
 
 
 def room_candidates(cfg: PipelineConfig, seed: int, frames: int):
@@ -107,13 +113,25 @@ def main(argv: list[str] | None = None) -> int:
     sys.stdout.write(text + "\n")
     elapsed = time.perf_counter() - start
     if not args.dry_run:
-        WEIGHTS.mkdir(parents=True, exist_ok=True)
+        name = calibration_model(args.detector)
+        out = MODELS / name / f"{name}.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
         provenance = {"command": " ".join(["python", "experiments/calibrate_detector.py", *(argv or sys.argv[1:])]),
                       "fit_seeds": args.fit_seeds, "eval_seeds": args.eval_seeds, "frames": args.frames,
                       "objects": int(len(targets)), "background": int((targets < 0).sum()),
                       "nll_raw": nll_raw, "nll_fitted": nll_fit, "seconds": round(elapsed, 1)}
-        calibration.save(WEIGHTS / f"{args.detector}_calibration.json", **provenance)
-        atomic_write_text(WEIGHTS / f"{args.detector}_calibration.md", "\n".join([
+        calibration.save(out, **provenance)
+        commit = git_commit()
+        write_card(out, name, parent=None, parent_source=None, commit=commit,
+                   training_data={"kind": "random_rooms", "layout_version": LAYOUT_VERSION,
+                                  "layout": layout_fields(cfg.scene.random_room),
+                                  "fit_seeds": [args.fit_seeds[0], args.fit_seeds[-1]],
+                                  "held_out_seeds": [args.eval_seeds[0], args.eval_seeds[-1]], "frames": args.frames},
+                   seeds={"detector_seed": cfg.detector.seed}, command=provenance["command"],
+                   held_out={"measured_at": commit, "labels": {row["labels"]: row for row in table}},
+                   class_prior=counted_prior(args.fit_seeds, cfg.scene.random_room))
+        RUN_DIR.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(RUN_DIR / f"{name}.md", "\n".join([
             f"# {args.detector} label calibration", "",
             f"Made by `{provenance['command']}` in {elapsed / 60:.1f} min on the 2-core CPU machine.",
             f"Fitted on random rooms {args.fit_seeds} ({len(targets)} candidate objects, "
@@ -122,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
             f"Mean NLL per object: {nll_raw:.3f} with the raw scores, {nll_fit:.3f} calibrated.",
             f"Calibration: `{calibration}`.", "",
             f"OMQ on held-out random rooms {args.eval_seeds} by label mode (same boxes):", "", text, ""]))
-        log.info("wrote %s", WEIGHTS / f"{args.detector}_calibration.json")
+        log.info("wrote %s", out)
     return 0
 
 

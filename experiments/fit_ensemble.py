@@ -1,13 +1,14 @@
 """Fit the ``ensemble`` detector's routing (class -> member) on random validation rooms; score it on held-out ones.
 
-    python experiments/fit_ensemble.py                       # bev + geometric, the bundled routing and its note
+    python experiments/fit_ensemble.py                       # bev + geometric, the bundled routing and its card
     python experiments/fit_ensemble.py --members bev geometric votenet --out /tmp/ensemble.json
 
 Every member runs once on each room's budgeted map (the rooms of ``train_detector.py``: cached maps of random
 layouts, never a twin). The routing starts with every class on the first member; then, class by class, each
 class moves to the member that gives the higher mean validation OMQ of the combined maps, until a pass over
 the classes changes nothing. A class no member reports stays where it is. The held-out rooms are scored only
-at the end, for the note (``<out>`` with ``.md``), beside each member alone.
+at the end, for the card (``card.json`` beside ``<out>``) and the note (``outputs/training/``), beside each
+member alone.
 """
 
 from __future__ import annotations
@@ -23,12 +24,13 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_detector import add_room_arguments, budgeted, load_room, start_run  # noqa: E402  (not a package)
+from train_detector import RUN_DIR, add_room_arguments, budgeted, card_fields, load_room, start_run  # noqa: E402
 from train_geometric import layout_text  # noqa: E402
 
 from semmap.detection import ENSEMBLE_MEMBERS, DetectorConfig, make_detector  # noqa: E402
 from semmap.detection.base import OBJECT_CLASSES  # noqa: E402
 from semmap.detection.ensemble import bundled_weights_path, route  # noqa: E402
+from semmap.detection.models import file_sha256, write_card  # noqa: E402
 from semmap.evaluation.omq import score_map  # noqa: E402
 from semmap.io.files import atomic_write_text  # noqa: E402
 
@@ -153,8 +155,11 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(args.out, json.dumps(doc, indent=1) + "\n")
     note = render_note(args, command, routing, moves, results, val_seconds + held_seconds,
                        (time.perf_counter() - start) / 60)
-    atomic_write_text(args.out.with_suffix(".md"), note)
-    log.info("wrote %s and %s", args.out, args.out.with_suffix(".md"))
+    members = {m: file_sha256(type(d).bundled_weights_path()) for m, d in detectors.items()}
+    write_card(args.out, "ensemble", **card_fields(args, command, results["ensemble"], prior=False, members=members,
+                                                   validation={"omq": moves[-1]["val_omq"]}))
+    atomic_write_text(RUN_DIR / f"{args.out.stem}.md", note)
+    log.info("wrote %s and %s", args.out, RUN_DIR / f"{args.out.stem}.md")
     return 0
 
 

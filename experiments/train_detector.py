@@ -15,12 +15,14 @@ heatmaps plus L1 on the box regression (``semmap.detection.bev.encode_targets``)
 ``softmax(logit(h) / T)`` is fitted by maximum likelihood on the validation rooms' detections, each labelled as
 OMQ's assignment sees it (the class of its GT object, or background), and the peak threshold with the best
 mean validation OMQ is kept. The held-out rooms are then scored with OMQ as ``detect`` runs (point budget
-500,000, calibrated labels), and the weights, a note (``.md``) and the training log are written beside each
-other (default ``semmap/data/weights/bev.pt``). With ``--flips`` the calibration, the threshold and the
+500,000, calibrated labels), and the weights and their card (``card.json``, ``semmap.detection.models``) are
+written to ``--out`` (default: the bundled model, ``semmap/data/models/bev/``), the note (``.md``) and the
+training log to ``outputs/training/`` (``RUN_DIR``; a bundled model's note is kept in reports/training/notes/).
+With ``--flips`` the calibration, the threshold and the
 held-out scores are those of inference averaged over the grid's four flips (``BevModel.flips``, stored with
 the weights; off by default, as in the bundled weights). ``--recalibrate`` trains nothing: it redoes that last
-part for the weights at ``--out`` and appends to their note; ``--init`` starts the network from other weights
-(a longer schedule in two runs).
+part for the weights at ``--out`` and appends to their note; ``--init`` starts the network from other weights,
+a file or a git object ``REV:PATH`` (a longer schedule in two runs; the card names that parent).
 
     python experiments/train_detector.py                          # the bundled weights (about 1 h)
     python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
@@ -30,8 +32,11 @@ part for the weights at ``--out`` and appends to their note; ``--init`` starts t
 from __future__ import annotations
 
 import argparse
+import hashlib
+import io
 import json
 import logging
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -44,11 +49,12 @@ from tqdm import tqdm
 
 from semmap.detection import DetectorConfig
 from semmap.detection.base import OBJECT_CLASSES, finalise
-from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevDetector, BevModel, BevNet, Detections,
-                                  bundled_weights_path, detect_objects, encode_targets, make_grid, rasterise,
-                                  raw_scores)
+from semmap.detection.bev import (CELL, CHANNELS, BevCalibration, BevModel, BevNet, Detections, bundled_weights_path,
+                                  detect_objects, encode_targets, make_grid, rasterise, raw_scores)
+from semmap.detection.models import write_card
 from semmap.evaluation.omq import score_map
-from semmap.sources.synthetic.random_scene import parse_room_config, random_ground_truth
+from semmap.sources.synthetic.random_scene import (LAYOUT_VERSION, RandomRoomConfig, class_counts, parse_room_config,
+                                                   random_ground_truth)
 from semmap.types import GroundTruthMap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -60,6 +66,8 @@ log = logging.getLogger("train_detector")
 POINT_BUDGET = 500_000
 #: Peak thresholds tried on the validation rooms; candidates for the calibration fit are taken at the lowest.
 THRESHOLDS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
+#: Where a run's log and note go: outside the package, so only weights and cards are bundled.
+RUN_DIR = Path("outputs/training")
 
 
 @dataclass
@@ -150,8 +158,7 @@ def room_detections(model: BevModel, room: Room, threshold: float) -> Detections
 
 def omq_of(room: Room, det: Detections, probs: np.ndarray):
     """OMQ's scores of one room's detections with the given (N, 30) class probabilities."""
-    return score_map(room.gt, finalise(DetectorConfig(name="bev"), det.centroids, det.extents, probs,
-                                         fitted_prior=BevDetector.fitted_prior))
+    return score_map(room.gt, finalise(DetectorConfig(name="bev"), det.centroids, det.extents, probs))
 
 
 def omq_targets(room: Room, det: Detections) -> np.ndarray:
@@ -228,7 +235,8 @@ def start_run(parser: argparse.ArgumentParser, argv: list[str] | None, script: s
     except ValueError as err:
         parser.error(str(err))
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    log_path = args.out.with_name(f"{args.out.stem}_train.log")
+    RUN_DIR.mkdir(parents=True, exist_ok=True)
+    log_path = RUN_DIR / f"{args.out.stem}_train.log"
     mode = "a" if append_log and getattr(args, append_log) else "w"
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
                         handlers=[logging.StreamHandler(sys.stderr),
@@ -254,7 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flips", action=argparse.BooleanOptionalAction, default=False,
                         help="average the network over the grid's four flips at inference (calibrated that way; "
                              "off by default: up to 4x the time for +0.01 on the twins)")
-    parser.add_argument("--init", type=Path, default=None, help="start from these weights instead of at random")
+    parser.add_argument("--init", default=None, metavar="FILE|REV:PATH",
+                        help="start from these weights (a file or a git object) instead of at random")
     parser.add_argument("--recalibrate", action="store_true",
                         help="no training: redo flips, calibration, threshold and evaluation of the weights at --out")
     parser.add_argument("--no-progress", action="store_true")
@@ -270,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
         model.flips = args.flips
         post = finish(model, rooms)
         log.info("summary %s", json.dumps(post))
-        save_recalibrated(model, args.out, command, post["held"]["omq"], results_text(post))
+        save_recalibrated(model, args.out, command, post, results_text(post), "bev")
         return 0
     t_data = time.perf_counter() - start
     train = rooms["train"]
@@ -278,7 +287,9 @@ def main(argv: list[str] | None = None) -> int:
              {k: len(v) for k, v in rooms.items()}, sum(len(r.class_ids) for r in train),
              sum(len(r.gt) for r in train), t_data)
 
-    net = BevModel.load(args.init).net if args.init else BevNet()
+    parent = read_parent(args.init) if args.init else None
+    net = BevModel.from_state(torch.load(io.BytesIO(parent), map_location="cpu", weights_only=True)).net \
+        if parent is not None else BevNet()
     net.train()
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     steps = args.epochs * len(train)
@@ -315,24 +326,92 @@ def main(argv: list[str] | None = None) -> int:
     model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
                         "epochs": args.epochs, "held_omq": post["held"]["omq"],
                         **({"init": str(args.init)} if args.init else {})}
-    save_trained(model, args.out, render_note(args, command, summary, history, log_path))
+    card = card_fields(args, command, post["held"], parent, validation=validation_fields(post))
+    save_trained(model, args.out, render_note(args, command, summary, history, log_path), "bev", card)
     return 0
 
 
-def save_trained(model, out: Path, note: str) -> None:
-    """Write a learned detector's weights to ``out`` and its note beside them (``out`` with ``.md``)."""
+def git_commit() -> str | None:
+    """The short hash of the checkout's HEAD (``+`` appended when it has changes), or None outside git."""
+    run = [subprocess.run(cmd, capture_output=True, text=True) for cmd in
+           (["git", "rev-parse", "--short", "HEAD"], ["git", "status", "--porcelain", "--untracked-files=no"])]
+    if run[0].returncode:
+        return None
+    return run[0].stdout.strip() + ("+" if run[1].stdout.strip() else "")
+
+
+def read_parent(spec: str) -> bytes:
+    """The bytes of the weights ``spec``: a file, or a git object ``REV:PATH`` (so a card's command names its
+    parent without a machine path)."""
+    if Path(spec).is_file():
+        return Path(spec).read_bytes()
+    result = subprocess.run(["git", "show", spec], capture_output=True)
+    if result.returncode:
+        raise SystemExit(f"--init {spec}: neither a file nor a git object ({result.stderr.decode().strip()})")
+    return result.stdout
+
+
+def counted_prior(seeds: list[int], layout: RandomRoomConfig) -> dict:
+    """A card's ``class_prior`` for a model trained on the random layouts ``seeds`` (a contiguous range)."""
+    return {"kind": "counts", "layout_version": LAYOUT_VERSION, "layout": layout_fields(layout),
+            "seeds": [seeds[0], seeds[-1]], "counts": class_counts(seeds, layout)}
+
+
+def layout_fields(layout: RandomRoomConfig) -> dict:
+    """The ``RandomRoomConfig`` fields that differ from the defaults (a card's layout settings)."""
+    default = RandomRoomConfig()
+    return {k: getattr(layout, k) for k in vars(default) if getattr(layout, k) != getattr(default, k)}
+
+
+def card_fields(args, command: str, held: dict | None, parent: bytes | None = None, prior: bool = True,
+                **extra) -> dict:
+    """The card of weights trained on the random rooms of ``args`` (``semmap.detection.models.REQUIRED_FIELDS``
+    but the name, file and hash): ``held`` the held-out scores, ``parent`` the bytes of the weights it started
+    from, ``prior`` whether its class prior is its training layouts' counts (else none)."""
+    commit = git_commit()
+    seeds = {f"{split}_seeds": [getattr(args, f"{split}_seeds")[0], getattr(args, f"{split}_seeds")[-1]]
+             for split in ("train", "val", "held") if getattr(args, f"{split}_seeds", None)}
+    return {"parent": hashlib.sha256(parent).hexdigest() if parent is not None else None,
+            "parent_source": str(args.init) if parent is not None else None, "commit": commit,
+            "training_data": {"kind": "random_rooms", "layout_version": LAYOUT_VERSION,
+                              "layout": layout_fields(args.layout), **seeds,
+                              **{k: getattr(args, k) for k in ("frame_step", "min_gt_points") if hasattr(args, k)}},
+            "seeds": {"train_seed": args.train_seed}, "command": command,
+            "held_out": {"measured_at": commit, **held} if held is not None else None,
+            "class_prior": counted_prior(args.train_seeds, args.layout) if prior else None, **extra}
+
+
+def validation_fields(post: dict) -> dict:
+    """A card's ``validation``: what ``finish`` fitted on the validation rooms."""
+    return {k: post[k] for k in ("flips", "threshold", "calibration", "val_nll_raw", "val_nll") if k in post}
+
+
+def save_trained(model, out: Path, note: str, name: str, card: dict) -> None:
+    """Write a learned detector's weights to ``out`` with their ``card`` beside them, and its note to
+    ``RUN_DIR``."""
     model.save(out)
     log.info("wrote %s (%d bytes)", out, out.stat().st_size)
-    out.with_suffix(".md").write_text(note)
-    log.info("wrote %s", out.with_suffix(".md"))
+    write_card(out, name, **card)
+    note_path = RUN_DIR / f"{out.stem}.md"
+    note_path.write_text(note)
+    log.info("wrote %s", note_path)
 
 
-def save_recalibrated(model, out: Path, command: str, held_omq: float, results: str) -> None:
-    """Write recalibrated weights to ``out`` and append a section with ``results`` to their note."""
-    model.provenance = {**model.provenance, "recalibrated": command, "held_omq": held_omq}
-    note = out.with_suffix(".md")
+def save_recalibrated(model, out: Path, command: str, post: dict, results: str, name: str) -> None:
+    """Write recalibrated weights to ``out``, their card updated (the command, held-out scores and validation
+    fits of the recalibration), and append a section with ``results`` to their note."""
+    from semmap.detection.models import card_beside
+
+    model.provenance = {**model.provenance, "recalibrated": command, "held_omq": post["held"]["omq"]}
+    card = {k: v for k, v in (card_beside(out) or {}).items() if k not in ("name", "file", "sha256")}
+    commit = git_commit()
+    card.update(recalibrated={"command": command, "commit": commit}, validation=validation_fields(post),
+                held_out={"measured_at": commit, **post["held"]})
+    for key in ("parent", "parent_source", "commit", "training_data", "seeds", "command", "class_prior"):
+        card.setdefault(key, None)
+    note = RUN_DIR / f"{out.stem}.md"
     before = note.read_text() if note.exists() else ""
-    save_trained(model, out, before + f"\n## Recalibrated by `{command}`\n\n{results}")
+    save_trained(model, out, before + f"\n## Recalibrated by `{command}`\n\n{results}", name, card)
 
 
 def finish(model: BevModel, rooms: dict[str, list[Room]]) -> dict:

@@ -13,7 +13,8 @@ The rooms' clouds go through exactly ``detect``'s segmentation (``semmap.detecti
 cluster is labelled with the class of the GT box its cuboid overlaps most (3D IoU above ``--label-iou``), else
 "not an object". An MLP (torch) is trained on the training rooms' clusters, its temperature is fitted on the
 held-out rooms (minimum NLL), the held-out accuracy and per-class table are printed, and the weights (numpy
-arrays, ``.npz``) and a note (``.md``) are written to ``semmap/data/weights/``.
+arrays, ``.npz``) and their card (``card.json``) are written to ``--out`` (default: the bundled model,
+``semmap/data/models/geometric/``), the note (``.md``) to ``outputs/training/``.
 
     python experiments/train_geometric.py                        # default seeds, writes the bundled weights
     python experiments/train_geometric.py --bench                # time segmentation (grid vs DBSCAN) on a room
@@ -126,7 +127,7 @@ def held_out_omq(rooms: list[Room], clf, layout: RandomRoomConfig) -> dict:
     """OMQ of ``detect``'s output (selection included) on the held-out random rooms, summed over rooms."""
     from semmap.detection import DetectorConfig
     from semmap.detection.base import finalise
-    from semmap.detection.geometric import GeometricDetector, Segmentation, select_candidates
+    from semmap.detection.geometric import Segmentation, select_candidates
     from semmap.evaluation.omq import ClassVocabulary, score_map
 
     omqs, tp, fp, fn = [], 0, 0, 0
@@ -137,7 +138,7 @@ def held_out_omq(rooms: list[Room], clf, layout: RandomRoomConfig) -> dict:
                            room.parent, room.role)
         keep = select_candidates(seg, 1.0 - probs[:, -1])
         omap = finalise(DetectorConfig(name="geometric"), room.centroids[keep], room.extents[keep],
-                        probs[keep, :len(OBJECT_CLASSES)], fitted_prior=GeometricDetector.fitted_prior)
+                        probs[keep, :len(OBJECT_CLASSES)])
         score = score_map(gt, omap, ClassVocabulary.from_ground_truths([gt]))
         omqs.append(score.omq)
         tp, fp, fn = tp + score.tp, fp + score.fp, fn + score.fn
@@ -321,10 +322,23 @@ def main(argv: list[str] | None = None) -> int:
     np.savez_compressed(args.out, **{k: (v.astype(np.float32) if v.dtype == np.float64 else v)
                                      for k, v in arrays.items()})
     log.info("wrote %s (%d bytes)", args.out, args.out.stat().st_size)
-    note = args.out.with_suffix(".md")
+    from train_detector import RUN_DIR, card_fields  # noqa: E402  (it imports this module)
+    from semmap.detection.models import write_card
+
+    held = {"omq": summary["held_omq_mean"], "tp": summary["held_tp"], "fp": summary["held_fp"],
+            "fn": summary["held_fn"], "accuracy": acc_he, "object_accuracy": acc_obj, "object_vs_not": is_obj_acc}
+    write_card(args.out, "geometric",
+               **card_fields(args, command_of(argv), held, validation={"temperature": temperature}))
+    RUN_DIR.mkdir(parents=True, exist_ok=True)
+    note = RUN_DIR / f"{args.out.stem}.md"
     note.write_text(render_note(args, argv, summary, table))
     log.info("wrote %s", note)
     return 0
+
+
+def command_of(argv: list[str] | None) -> str:
+    """The command line of this run, as a card and a note give it."""
+    return " ".join(["python experiments/train_geometric.py", *(argv if argv is not None else sys.argv[1:])])
 
 
 def layout_text(layout: RandomRoomConfig) -> str:
@@ -337,7 +351,7 @@ def layout_text(layout: RandomRoomConfig) -> str:
 
 def render_note(args, argv, summary: dict, table: str) -> str:
     """The ``.md`` note written beside the weights."""
-    command = " ".join(["python experiments/train_geometric.py", *(argv if argv is not None else sys.argv[1:])])
+    command = command_of(argv)
     tr, he = args.train_seeds, args.held_seeds
     s = summary
     hidden = " -> ".join([str(args.hidden)] * args.layers)

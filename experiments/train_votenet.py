@@ -33,8 +33,9 @@ threshold with the best mean validation OMQ is stored (the fit maximises likelih
 the raw scores). ``--recalibrate`` redoes only this and what follows on the weights at ``--out``, and adds
 its results to their note.
 The held-out rooms are scored with OMQ as ``detect`` runs (point budget 500,000), ``--twins`` (default
-``miniroom_1``) are rendered, fused with ground-truth poses and scored for reference only, and the weights, a
-note (``.md``) and the training log are written beside each other (default ``semmap/data/weights/votenet.pt``).
+``miniroom_1``) are rendered, fused with ground-truth poses and scored for reference only, and the weights and
+their card (``card.json``) go to ``--out`` (default: the bundled model, ``semmap/data/models/votenet/``), the note
+(``.md``) and the training log to ``outputs/training/``.
 
     python experiments/train_votenet.py                                   # the bundled weights (about 45 min)
     python experiments/train_votenet.py --recalibrate                     # calibration and threshold only
@@ -67,8 +68,9 @@ from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_detector import (POINT_BUDGET, Room, add_room_arguments, augment, budgeted, evaluate,  # noqa: E402
-                            fit_calibration, load_room, omq_of, save_recalibrated, save_trained, start_run)
+from train_detector import (POINT_BUDGET, Room, add_room_arguments, augment, budgeted, card_fields,  # noqa: E402
+                            evaluate, fit_calibration, load_room, omq_of, save_recalibrated, save_trained, start_run,
+                            validation_fields)
 from train_geometric import HALF_SENSOR  # noqa: E402
 
 log = logging.getLogger("train_votenet")
@@ -255,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         model = VoteNetModel.load(args.out)
         post = finish(model, rooms, args)
         log.info("summary %s", json.dumps(post))
-        save_recalibrated(model, args.out, command, post["held"]["omq"], labels_and_results(post))
+        save_recalibrated(model, args.out, command, post, labels_and_results(post), "votenet")
         return 0
     train = [without_structure(room) for room in tqdm(rooms["train"], desc="structure", disable=args.no_progress)]
     t_data = time.perf_counter() - start
@@ -311,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     log.info("summary %s", json.dumps(summary))
     model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
                         "steps": steps, "held_omq": post["held"]["omq"]}
-    save_trained(model, args.out, render_note(args, command, summary, history, log_path))
+    card = card_fields(args, command, post["held"], validation=validation_fields(post))
+    save_trained(model, args.out, render_note(args, command, summary, history, log_path), "votenet", card)
     return 0
 
 

@@ -13,6 +13,7 @@ import logging
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import ClassVar
 
@@ -132,9 +133,12 @@ class Detector:
 
     def __init__(self, config: DetectorSettings):
         self.config = config
-        #: The class prior its probabilities were fitted under (a card's ``class_prior``; ``finalise`` moves them
-        #: from it to ``detector.class_prior``): its weights' card, or flat for a detector without weights.
-        self.fitted_prior = fitted_prior(self.bundled_model, config.weights) if self.bundled_model else FLAT
+
+    @cached_property
+    def fitted_prior(self) -> dict | None:
+        """The class prior its probabilities were fitted under (a card's ``class_prior``; ``finalise`` moves them
+        from it to ``detector.class_prior``): its weights' card, or flat for a detector without weights."""
+        return fitted_prior(self.bundled_model, self.config.weights) if self.bundled_model else FLAT
 
     @classmethod
     def build(cls, config: DetectorSettings, registry: Mapping[str, type[Detector]]) -> Detector:

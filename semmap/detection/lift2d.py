@@ -23,6 +23,7 @@ import importlib
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -212,10 +213,13 @@ class Lift2dDetector(Detector):
         super().__init__(config)
         self.provider = load_provider(config.mask_provider, config)
         self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
-        #: Its labels were fitted with its calibration: the prior is its calibration card's.
-        self.fitted_prior = fitted_prior(calibration_model("lift2d"))
         self._objects: list[FusedObject] = []
         self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
+
+    @cached_property
+    def fitted_prior(self) -> dict | None:
+        """Its labels were fitted with its calibration: the prior is its calibration card's."""
+        return fitted_prior(calibration_model("lift2d"))
 
     def check(self, frame: Frame) -> None:
         """The mask provider's own ``check``, where it has one (a user's provider need not)."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -21,6 +23,9 @@ from semmap.sources.synthetic.render import SensorConfig
 from semmap.types import GroundTruthMap
 
 STEP = 0.02
+
+#: The notes of the bundled models, outside the package.
+_NOTES = Path(__file__).resolve().parents[2] / "reports" / "training" / "notes"
 
 
 def floor_and_box(box_lo=(0.52, 0.31, 0.0), box_hi=(1.13, 0.74, 0.6)):
@@ -178,7 +183,7 @@ def test_bundled_weights_are_small_and_load_with_their_calibration_and_threshold
     assert path.exists() and path.stat().st_size < 20_000_000
     model = BevModel.load()
     assert 0 < model.threshold < 1 and model.calibration.temperature > 0
-    assert path.with_suffix(".md").exists() and path.with_name("bev_train.log").exists()
+    assert (path.parent / "card.json").exists() and (_NOTES / "bev.md").exists()   # the log stays in git history
 
 
 def test_label_probs_are_distributions_over_the_class_list_with_the_rest_background(held_out_room):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import json
 
 import numpy as np
@@ -14,6 +16,9 @@ from semmap.detection.ensemble import EnsembleDetector, bundled_weights_path, lo
 from semmap.errors import InputError
 from semmap.types import ObjectMap
 from test_detection_bev import rendered_room
+
+#: The notes of the bundled models, outside the package.
+_NOTES = Path(__file__).resolve().parents[2] / "reports" / "training" / "notes"
 
 
 def objects(classes: list[str], x0: float) -> ObjectMap:
@@ -57,7 +62,7 @@ def test_a_routing_file_that_misses_a_class_or_names_an_unknown_one_names_the_fi
 
 def test_the_bundled_routing_is_committed_with_its_note_and_uses_bev_and_geometric():
     path = bundled_weights_path()
-    assert path.with_suffix(".md").exists()
+    assert (path.parent / "card.json").exists() and (_NOTES / "ensemble.md").exists()
     used = set(load_routing("", ENSEMBLE_MEMBERS).values())
     assert used == {"bev", "geometric"}
     detector = make_detector(DetectorConfig(name="ensemble"))

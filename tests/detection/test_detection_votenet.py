@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -13,6 +15,9 @@ from semmap.detection.votenet import (HEAD_OUTPUTS, MAX_HEIGHT, MIN_HEIGHT, N_FE
                                       farthest_point_sample, object_points, prepare)
 
 STEP = 0.02
+
+#: The notes of the bundled models, outside the package.
+_NOTES = Path(__file__).resolve().parents[2] / "reports" / "training" / "notes"
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -194,7 +199,7 @@ def test_bundled_weights_are_small_load_with_weights_only_and_come_with_their_no
     assert path.exists() and path.stat().st_size < 20_000_000
     model = VoteNetModel.from_state(torch.load(path, map_location="cpu", weights_only=True))
     assert 0 < model.threshold < 1 and model.calibration.temperature > 0
-    assert path.with_suffix(".md").exists() and path.with_name("votenet_train.log").exists()
+    assert (path.parent / "card.json").exists() and (_NOTES / "votenet.md").exists()   # the log stays in git history
 
 
 @pytest.mark.parametrize("labels", ["calibrated", "scores"])
