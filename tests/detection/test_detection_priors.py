@@ -74,8 +74,9 @@ def test_finalise_moves_calibrated_probabilities_to_the_benchbot_prior_and_one_h
     assert CLASS_LIST[plain.label_probs[0].argmax()] == "cake"
     assert CLASS_LIST[shifted.label_probs[0].argmax()] == "chair"   # BenchBot has chairs, no cakes
     assert shifted.label_probs[0].sum() == pytest.approx(0.8)
+    card_prior = load_card("geometric")["class_prior"]
     np.testing.assert_allclose(shifted.label_probs[0, :len(OBJECT_CLASSES)],
-                               apply_class_prior(scores, "benchbot", load_card("geometric")["class_prior"], "miniroom:1")[0])
+                               apply_class_prior(scores, "benchbot", card_prior, "miniroom:1")[0])
     one_hot = finalise(DetectorConfig(name="geometric", labels="one_hot", class_prior="benchbot"), *boxes, scores,
                        prior=fitted)
     assert CLASS_LIST[one_hot.label_probs[0].argmax()] == "chair"
