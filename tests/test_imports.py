@@ -75,7 +75,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_package_imports_without_a_cycle():
     graph = import_graph()
-    assert {"semmap.detection.base", "semmap.detection.registry", "semmap.sources", "semmap.pipeline"} <= set(graph)
+    assert {"semmap.detection.base", "semmap.detection.registry", "semmap.sources", "semmap.pipeline",
+            "semmap.registration.registry", "semmap.registration.variants", "semmap.registration.online"} <= set(graph)
     cycle = find_cycle(graph)
     assert cycle is None, " -> ".join(cycle)
 

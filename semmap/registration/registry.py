@@ -3,7 +3,7 @@
 ``REGISTRY`` is the one place a variant is added; ``METHODS`` and ``ESTIMATORS`` are derived from it, and
 ``RegistrationConfig`` checks ``registration.method`` against it. This module imports the variants; none of them
 imports it, so ``semmap.registration``'s modules import one another without a cycle
-(``tests/registration/test_registration_imports.py``).
+(``tests/test_imports.py``).
 """
 
 from __future__ import annotations
