@@ -115,6 +115,7 @@ def test_targets_of_mirrored_boxes_unflip_onto_the_targets_of_the_boxes(dims):
     np.testing.assert_allclose(back_reg[centres].numpy(), reg[centres].numpy(), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_flips_are_stored_with_the_weights_and_change_what_predict_returns(tmp_path):
     points, colors, lo, hi = floor_and_box()
     model = BevModel.load()

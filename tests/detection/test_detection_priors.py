@@ -49,6 +49,7 @@ def _training_prior() -> np.ndarray:
     return source_prior(load_card("geometric")["class_prior"])
 
 
+@pytest.mark.slow
 def test_the_cards_training_counts_are_those_of_the_training_layouts():
     """Every card with counted training layouts of the current layout version (geometric's and bev's) holds
     the counts its layouts give, drawn again."""

@@ -137,6 +137,7 @@ def test_explore_path_sees_all_the_floor_with_the_active_paths_actions_and_stops
     assert len(path.base) < 300   # no frontier left before the budget ran out
 
 
+@pytest.mark.slow
 def test_a_second_explore_pass_covers_the_floor_again_after_the_first_unchanged():
     one = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=1000, explore_passes=1)))[1].base
     scene, two = build_job_scene(RenderJob(path=PathConfig(kind="explore", max_frames=1000, explore_passes=2)))
@@ -390,6 +391,7 @@ def test_random_rooms_push_chairs_in_at_tables_and_keep_other_furniture_apart():
     assert tucked >= 20 and other == []
 
 
+@pytest.mark.slow
 def test_benchbot_class_share_moves_the_class_mix_towards_benchbots():
     """At share 1 only classes BenchBot's ground truths hold are drawn; the default (half) gives the common
     BenchBot classes a share between the uniform draws' and BenchBot's."""

@@ -254,6 +254,7 @@ def test_folder_without_tum_lists_is_an_input_error(tmp_path):
         load_tum_sequence(tmp_path / "missing")
 
 
+@pytest.mark.slow
 def test_snapping_the_kinects_floor_removes_the_yaw_bias_of_point_to_plane_icp(cabinet):
     # each of 12 consecutive keyframe pairs registered from its true motion: with the floor as measured, ICP turns
     # every step too far about the vertical (measured +0.42 degrees a step); snapped flat, it does not (-0.02)
