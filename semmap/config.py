@@ -9,6 +9,7 @@ for an unknown option, the options there are.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
@@ -172,8 +173,6 @@ def field_comments(cls: type) -> dict[str, str]:
     A comment covers the run of fields right below it (``#: Image size, pixels.`` above ``width`` and
     ``height``), up to a blank line or the next comment.
     """
-    import inspect
-
     comments: dict[str, str] = {}
     for klass in reversed(cls.__mro__):
         if not dataclasses.is_dataclass(klass):

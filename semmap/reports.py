@@ -20,10 +20,12 @@ import dataclasses
 import importlib
 import json
 import re
+import subprocess
 from pathlib import Path
 
 import pandas as pd
 
+from semmap.config import compose_config, documented_fields
 from semmap.errors import InputError
 from semmap.tables import markdown
 
@@ -41,8 +43,6 @@ _OUTPUT = re.compile(r"(<!-- output: (?P<file>[^ ]+?) -->\n)(?P<body>.*?)(<!-- e
 def checkout_commit(root: Path) -> str:
     """The commit checked out at ``root`` (short hash), marked ``+changes`` when tracked files differ from it:
     the provenance a measurement's table carries."""
-    import subprocess
-
     def git(*args: str) -> str:
         return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
 
@@ -108,8 +108,6 @@ def render_configs(text: str) -> str:
 
 def config_reference(name: str) -> str:
     """Every field of root config ``name``: one table per top-level group, keys dotted, values as composed."""
-    from semmap.config import compose_config, documented_fields
-
     module, _, cls = CONFIG_SCHEMAS[name].partition(":")
     config = compose_config(name, [], getattr(importlib.import_module(module), cls))
     groups: dict[str, list[str]] = {}
