@@ -1,12 +1,15 @@
 """Benchmark: every detector's inference time per map, side by side on the same frames and the same map.
 
 ``python experiments/bench_detection.py`` (``make bench`` runs the defaults: twin house:5 on the two-pass
-explore path, 1,000 frames, the largest map the twins give; about 4 minutes, nearly all of it rendering and fusing). Each frame is rendered once
-(not timed), fused into the world map with its ground-truth pose (not timed) and handed to every per-frame
-detector in turn (``oracle``, ``lift2d``: their ``observe`` is timed frame by frame, so load changes hit all
-of them alike). At the end every detector's ``detect`` is timed on the same map (read once before, untimed). The table shows, per
-detector, the per-frame work, the map-level work, their sum (the inference per map that the issue bounds
-by 2 s) and its ratio to 2 s, with the OMQ of its map as a check that the detector did its job.
+explore path, 1,000 frames, the largest map the twins give; about 4 minutes, nearly all of it rendering and
+fusing). Each frame is read once as ``semmap run`` reads it (``semmap.pipeline.open_scene``: rendered or from
+the frame cache; not timed), fused into the world map with its ground-truth pose (not timed) and handed to
+every per-frame detector in turn (``oracle``, ``lift2d``: their ``observe`` is timed frame by frame, so load
+changes hit all of them alike). Each detector is configured as ``semmap run`` configures it
+(``semmap.pipeline.detector_config_for``). At the end every detector's ``detect`` is timed on the same map
+(read once before, untimed). The table shows, per detector, the per-frame work, the map-level work, their sum
+(the inference per map that the issue bounds by 2 s) and its ratio to 2 s, with the OMQ of its map as a check
+that the detector did its job.
 
 Other scenes and paths: ``--set scene=miniroom_1 path=active`` (Hydra overrides, as ``semmap run`` takes
 them). Timings depend on the machine's load: the script logs the load average when it starts.
@@ -28,8 +31,7 @@ from semmap.detection import DETECTORS as REGISTERED
 from semmap.detection import make_detector
 from semmap.evaluation.omq import ClassVocabulary, score_map
 from semmap.mapping import WorldMap
-from semmap.pipeline import PipelineConfig
-from semmap.sources import open_source
+from semmap.pipeline import PipelineConfig, detector_config_for, open_scene
 from semmap.tables import markdown
 
 log = logging.getLogger("bench_detection")
@@ -53,8 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     configs = {name: compose_config("config", [*overrides, f"detector={name}"], PipelineConfig)
                for name in args.detectors}
     cfg = next(iter(configs.values()))
-    detectors = {name: make_detector(c.detector) for name, c in configs.items()}
-    source = open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None)
+    source = open_scene(cfg)
+    detectors = {name: make_detector(detector_config_for(c.detector, source.ground_truth))
+                 for name, c in configs.items()}
     world = WorldMap(cfg.mapping)
     observe = dict.fromkeys(detectors, 0.0)
     for i in tqdm(range(source.n_frames), desc=f"{cfg.scene.name} frames", unit="frame"):

@@ -8,7 +8,8 @@ keyframes, each method under the ``sparse_keyframes`` preset (``--tum-presets``)
 row: the true motion at every step except those into or out of a frame without depth to register, which take
 the odometry's (``incremental_ceiling``), the best any incremental variant can do without relocalising. Each
 row's registration settings are composed as ``semmap run scene=... registration=METHOD`` composes them
-(``--ablate`` adds rows under other settings). The variants that revise their poses at the end (``online``'s
+(``--ablate`` adds rows under other settings), and each variant runs through the pipeline's own loop
+(``semmap.pipeline.register``), nothing fused. The variants that revise their poses at the end (``online``'s
 pose graph, ``multiway``) also get the ATE of the poses they streamed before (``ate_streamed_m``): what the
 graph changed. The targets are printed beside the measured values.
 
@@ -34,11 +35,10 @@ import open3d as o3d
 import pandas as pd
 import small_gicp
 
-from semmap.geometry import back_project
-
 from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
-from semmap.pipeline import PipelineConfig
+from semmap.geometry import back_project
+from semmap.pipeline import PipelineConfig, register
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
 from semmap.reports import checkout_commit
@@ -62,28 +62,21 @@ def registration_config(scene: str, method: str, overrides: list[str]) -> Regist
 
 
 def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) -> dict:
-    method = config.method
+    """One variant on ``frames`` through the pipeline's own loop (``semmap.pipeline.register``, nothing fused):
+    its trajectory errors, guard failures, frames/s and, with ``times_window``, the cost growth."""
     o3d.utility.random.seed(seed)   # as semmap run seeds it
     registrar = make_registrar(config)
-    per_frame = []
-    start = time.perf_counter()
-    for f in frames:
-        t = time.perf_counter()
-        registrar.step(f)
-        per_frame.append(time.perf_counter() - t)
-    tracked = np.array(registrar.poses).reshape(-1, 4, 4)
-    poses = registrar.finish()
-    elapsed = time.perf_counter() - start
-    stamps = np.array([f.timestamp for f in frames])
-    truth = Trajectory(stamps, np.array([f.pose_gt for f in frames]))
-    err = trajectory_errors(Trajectory(stamps, poses), truth)
-    row = {"method": method, "seed": seed, "frames": len(frames),
+    registered = register(registrar, frames)
+    truth = registered.truth()
+    err = trajectory_errors(registered.estimated(), truth)
+    row = {"method": config.method, "seed": seed, "frames": len(frames),
            **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
            "failures": registrar.failures, "loop_closures": getattr(registrar, "loop_closures", 0),
-           "frames_per_s": len(frames) / elapsed}
+           "frames_per_s": len(frames) / registered.seconds}
     if registrar.batch:   # the streamed poses before finish() revised them: what the pose graph changed
-        row["ate_streamed_m"] = trajectory_errors(Trajectory(stamps, tracked), truth).ate_rmse_m
+        row["ate_streamed_m"] = trajectory_errors(Trajectory(registered.stamps, registered.streamed), truth).ate_rmse_m
     if times_window and len(frames) >= 300:
+        per_frame = registered.step_seconds
         row["cost_ratio_270_300_vs_30_60"] = float(np.mean(per_frame[270:300]) / np.mean(per_frame[30:60]))
     return row
 

@@ -14,7 +14,7 @@ import json
 import logging
 import resource
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -37,13 +37,13 @@ from semmap.io.tum import write_tum_trajectory
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.record import RecordConfig
 from semmap.registration import RegistrationConfig, make_registrar
-from semmap.registration.base import pose_difference
-from semmap.sources import check_scene_kind, open_source
+from semmap.registration.base import Registrar, pose_difference
+from semmap.sources import FrameSource, check_scene_kind, open_source
 from semmap.sources.spec import SceneSpec
 from semmap.sources.synthetic.cache import FrameCacheConfig
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.sources.synthetic.render import SensorConfig
-from semmap.types import Environment, GroundTruthMap, ObjectMap, Scores, Trajectory
+from semmap.types import Environment, Frame, GroundTruthMap, ObjectMap, Scores, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -123,6 +123,13 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def open_scene(cfg: PipelineConfig) -> FrameSource:
+    """The frames ``semmap run`` reads for ``cfg``: its scene, path, sensor, seed and frame budget, through the
+    frame cache, with the configured faults injected."""
+    return inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None, cfg.frame_cache),
+                  cfg.fault)
+
+
 def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run the pipeline into ``out_dir``; returns the metrics also written to ``metrics.json``.
 
@@ -136,7 +143,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):
-        source = inject(open_source(cfg.scene, cfg.path, cfg.sensor, cfg.seed, cfg.max_frames or None, cfg.frame_cache), cfg.fault)
+        source = open_scene(cfg)
     registrar = make_registrar(cfg.registration)
     world = WorldMap(cfg.mapping)
     detector = make_detector(detector_config_for(cfg.detector, source.ground_truth))
@@ -154,39 +161,31 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
             with clock("recording"):
                 record.log_frame(rec, frame, pose, cfg.record)
 
-    stamps, gt_poses, kept = [], [], []
+    def frames() -> Iterator[Frame]:
+        for i in tqdm(range(source.n_frames), desc=f"{cfg.scene.name} {cfg.registration.method}", unit="frame",
+                      disable=not cfg.progress):
+            with clock("source"):
+                frame = source.frame(i)
+            if i == 0:
+                detector.check(frame)   # before any registration: a detector that cannot read the frames fails now
+            yield frame
+
     start = time.perf_counter()
-    for i in tqdm(range(source.n_frames), desc=f"{cfg.scene.name} {cfg.registration.method}", unit="frame",
-                  disable=not cfg.progress):
-        with clock("source"):
-            frame = source.frame(i)
-        if i == 0:
-            detector.check(frame)   # before any registration: a detector that cannot read the frames fails now
-        with clock("registration"):
-            report = registrar.step(frame)
-        stamps.append(frame.timestamp)
-        gt_poses.append(frame.pose_gt)
-        if registrar.batch:
-            kept.append(frame)
-        else:
-            fuse(frame, report.pose, report.trusted)
-    with clock("registration"):
-        poses = registrar.finish()
+    registered = register(registrar, frames(), fuse)
+    times["registration"] += registered.seconds
+    poses = registered.poses
     # the trajectories first: a later stage's failure must not lose a registration that took minutes
-    estimated = Trajectory(np.array(stamps), poses)
+    estimated = registered.estimated()
     write_tum_trajectory(out / cfg.output.trajectory_est, estimated, header=f"{cfg.registration.method} estimate")
     metrics: dict[str, Any] = {"status": "ok", "scene": cfg.scene.name, "registration": cfg.registration.method,
                                "detector": cfg.detector.name, "n_frames": source.n_frames}
-    truth = None
-    if all(p is not None for p in gt_poses) and gt_poses:
-        truth = Trajectory(np.array(stamps), np.array(gt_poses))
+    truth = registered.truth()
+    if truth is not None:
         write_tum_trajectory(out / cfg.output.trajectory_gt, truth, header="ground truth")
         metrics.update(trajectory_errors(estimated, truth).as_dict())
     atomic_write_text(out / cfg.output.registration_log,
                       registration_log(registrar.reports, poses, truth).to_csv(index=False))
-    for frame, pose, fit in zip(kept, poses if registrar.batch else [], registrar.fit_to_fuse()):
-        fuse(frame, pose, fit)
-    kept.clear()
+    fuse_deferred(registrar, registered, fuse)
     elapsed = time.perf_counter() - start
     with clock("save"):   # the map before detection, for the same reason
         world.save(out / cfg.output.map, out / cfg.output.mesh if cfg.mapping.tsdf else None)
@@ -223,6 +222,73 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     atomic_write_text(out / cfg.output.metrics, json.dumps(metrics, indent=2))
     _log_summary(cfg, metrics, out)
     return metrics
+
+
+@dataclass(frozen=True)
+class Registration:
+    """A frame stream registered in order (``register``): the final poses, the poses each step streamed, the
+    step times, and a batch variant's frames kept for fusing after its global optimisation."""
+
+    stamps: np.ndarray
+    #: The final poses (N, 4, 4): ``Registrar.finish``'s, which a batch variant revises.
+    poses: np.ndarray
+    #: The poses as each step returned them, before ``finish``: what a batch variant's optimisation changed.
+    streamed: np.ndarray
+    #: The frames' ground-truth poses (N, 4, 4), or None where a frame has none.
+    true_poses: np.ndarray | None
+    #: Seconds of each ``Registrar.step``, and of ``Registrar.finish``.
+    step_seconds: np.ndarray
+    finish_seconds: float
+    #: A batch variant's frames, fused after ``finish`` (``fuse_deferred``); empty for an incremental one.
+    deferred: list[Frame]
+
+    @property
+    def seconds(self) -> float:
+        """The registration's own time: every step and ``finish``."""
+        return float(self.step_seconds.sum()) + self.finish_seconds
+
+    def estimated(self) -> Trajectory:
+        return Trajectory(self.stamps, self.poses)
+
+    def truth(self) -> Trajectory | None:
+        return None if self.true_poses is None else Trajectory(self.stamps, self.true_poses)
+
+
+def register(registrar: Registrar, frames: Iterable[Frame],
+             fuse: Callable[[Frame, np.ndarray, bool], None] | None = None) -> Registration:
+    """Register ``frames`` in order, as ``semmap run`` does; each step's pose is handed to ``fuse(frame, pose,
+    trusted)`` at once, unless the variant is a batch one, whose frames wait in ``Registration.deferred``.
+
+    The loop is the pipeline's and the registration bench's alike, so the bench measures what ``semmap run``
+    runs; ``fuse`` (the map and the detector in the pipeline) is not part of the step times.
+    """
+    stamps, truth, seconds, deferred = [], [], [], []
+    for frame in frames:
+        start = time.perf_counter()
+        report = registrar.step(frame)
+        seconds.append(time.perf_counter() - start)
+        stamps.append(frame.timestamp)
+        truth.append(frame.pose_gt)
+        if registrar.batch:
+            deferred.append(frame)
+        elif fuse is not None:
+            fuse(frame, report.pose, report.trusted)
+    streamed = np.array(registrar.poses).reshape(-1, 4, 4)
+    start = time.perf_counter()
+    poses = registrar.finish()
+    finish_seconds = time.perf_counter() - start
+    known = bool(truth) and all(p is not None for p in truth)
+    return Registration(np.array(stamps), poses, streamed, np.array(truth) if known else None, np.array(seconds),
+                        finish_seconds, deferred)
+
+
+def fuse_deferred(registrar: Registrar, registered: Registration,
+                  fuse: Callable[[Frame, np.ndarray, bool], None]) -> None:
+    """Fuse a batch variant's frames at their final poses (those ``Registrar.fit_to_fuse`` trusts); the
+    frames are released as they go."""
+    for frame, pose, fit in zip(registered.deferred, registered.poses, registrar.fit_to_fuse()):
+        fuse(frame, pose, fit)
+    registered.deferred.clear()
 
 
 def registration_log(reports, poses: np.ndarray, truth: Trajectory | None) -> pd.DataFrame:
