@@ -1,5 +1,6 @@
-"""``semmap``'s modules import one another without a cycle, function-level imports included, and the detectors
-reach into no earlier stage's modules (they get their data from the frames and the map)."""
+"""``semmap``'s modules import one another without a cycle, function-level imports included, the detectors
+reach into no earlier stage's modules (they get their data from the frames and the map), and no stage imports
+the training package (it sits above them)."""
 
 from __future__ import annotations
 
@@ -116,3 +117,13 @@ def test_only_the_registry_and_the_package_import_the_detectors():
         assert not graph[module] & detectors, module
     importers = {m for m, imported in graph.items() if m.startswith("semmap.detection") and imported & detectors}
     assert importers <= {"semmap.detection.registry", "semmap.detection.votenet"}, importers   # votenet uses bev's
+
+
+def test_no_stage_imports_the_training_package():
+    """``semmap.training`` holds what the training scripts share; the pipeline never depends on it."""
+    graph = import_graph()
+    assert {"semmap.training.rooms", "semmap.training.bev"} <= set(graph)
+    for module, imported in graph.items():
+        if not module.startswith("semmap.training"):
+            reaches = sorted(m for m in imported if m.startswith("semmap.training"))
+            assert not reaches, f"{module} imports {reaches}"
