@@ -1,41 +1,16 @@
 """Train the learned point detector ``votenet`` on random rooms (never a twin layout).
 
-The data are ``experiments/train_detector.py``'s (its ``load_room``: the cached random-room maps of
-``train_geometric.room_map`` with their layouts' ground truth, unseen GT objects left out of the targets), the
-same seed ranges (``--train-seeds`` for the network, ``--val-seeds`` for the calibration and the objectness
-threshold, ``--held-seeds`` only to report) and its augmentation (``augment``: rotation by k x 90 degrees,
-flips, shifts, a random share of the points, colour gain and offset). Every step shows the network one
-augmented room, sampled as ``detect`` samples it (``semmap.detection.votenet.prepare``); the room's structure
-is removed once, before augmenting it (``object_points``: the augmentation is rigid, so the same points are
-structure after it), and its floor height stays that of the unshifted room (the shift of at most 3 cm is then
-an error in the floor, which ``detect`` makes too). The proposals are drawn at random among the votes in
-training (``VoteNet(random_proposals=True)``), by FPS in ``detect``.
-
-Loss, as VoteNet's (Qi et al., 2019) with axis-aligned boxes and no heading:
-
-- **vote**: for each seed inside a GT box (widened by ``BOX_MARGIN``; the smallest box when several hold it),
-  the L1 distance of its vote from that box's centre;
-- **objectness**: a proposal's cluster centre (the vote it was sampled at) is positive when it lies within
-  ``near`` of a GT centre and negative beyond ``FAR_RATIO`` x ``near``, ignored between; ``near`` is
-  ``NEAR_SHARE`` of the object's largest side, clipped to ``NEAR_RANGE`` (VoteNet's 0.3 m suits furniture,
-  not a cup on a table). Binary cross-entropy weighted 0.8 (positive) to 0.2 (negative), as VoteNet's;
-- **box** (positives, against the GT they are nearest to): L1 of the centre, in units of that GT's ``near``,
-  and L1 of the log extents; **semantic**: cross-entropy of the 30 class logits.
-
-Total: vote + 0.5 objectness + centre + ``--size-weight`` size + ``--sem-weight`` semantic; AdamW on one
-thread with a one-cycle schedule (``learning_rate``) over the training's progress, the larger of the share of
-the ``--epochs`` steps done and the share of ``--minutes`` spent: on a machine shared with other jobs the run
-ends within its time (annealed, with fewer steps; the note says how many) instead of overrunning. After
-training, the calibration ``p(object) = sigmoid(a logit(s) + b)``, ``softmax(logits / T)`` is fitted on the
-validation rooms' detections (``train_detector.fit_calibration``, each labelled as OMQ's assignment sees it);
-the pair of calibration (that fit, or the identity: the raw scores ``s * softmax(logits)``) and objectness
-threshold with the best mean validation OMQ is stored (the fit maximises likelihood, not OMQ, and can lose to
-the raw scores). ``--recalibrate`` redoes only this and what follows on the weights at ``--out``, and adds
-its results to their note.
-The held-out rooms are scored with OMQ as ``detect`` runs (point budget 500,000), ``--twins`` (default
-``miniroom_1``) are rendered, fused with ground-truth poses and scored for reference only, and the weights and
-their card (``card.json``) go to ``--out`` (default: the bundled model, ``semmap/data/models/votenet/``), the note
-(``.md``) and the training log to ``outputs/training/``.
+The data are ``bev``'s (``semmap.training.rooms``: the cached random-room maps with their layouts' ground
+truth, unseen GT objects left out of the targets), the same seed ranges (``--train-seeds`` for the network,
+``--val-seeds`` for the calibration and the objectness threshold, ``--held-seeds`` only to report) and its
+augmentation (``semmap.training.augment``). The loss, the schedule (a one-cycle over the larger of the share
+of ``--epochs`` steps done and the share of ``--minutes`` spent, so a run on a shared machine ends in time)
+and the choice of calibration and threshold are ``semmap.training.votenet``'s. ``--recalibrate`` redoes only
+the calibration, threshold and evaluation of the weights at ``--out``, and adds its results to their note.
+The held-out rooms are scored with OMQ as ``detect`` runs, ``--twins`` (default ``miniroom_1``) are rendered,
+fused with ground-truth poses and scored for reference only, and the weights and their card (``card.json``) go
+to ``--out`` (default: the bundled model, ``semmap/data/models/votenet/``), the note (``.md``) and the
+training log to ``--run-dir`` (``outputs/training/``).
 
     python experiments/train_votenet.py                                   # the bundled weights (about 45 min)
     python experiments/train_votenet.py --recalibrate                     # calibration and threshold only
@@ -47,187 +22,18 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import sys
 import time
-from dataclasses import replace
-from pathlib import Path
+from dataclasses import fields
 
-import numpy as np
-import torch
-from torch.nn import functional as F
 from tqdm import tqdm
 
-from semmap.detection import DetectorConfig
-from semmap.detection.base import OBJECT_CLASSES
-from semmap.detection.bev import BevCalibration, Detections
-from semmap.detection.votenet import (N_POINTS, SA_LAYERS, VoteNet, VoteNetModel, bundled_weights_path,
-                                      detect_objects, object_points, prepare, raw_scores)
-from semmap.evaluation.omq import score_map
-from semmap.mapping import MappingConfig, WorldMap
-from semmap.sources import open_source
-from semmap.sources.spec import SceneSpec
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from train_detector import (POINT_BUDGET, Room, add_room_arguments, augment, budgeted, card_fields,  # noqa: E402
-                            evaluate, fit_calibration, load_room, omq_of, save_recalibrated, save_trained, start_run,
-                            validation_fields)
-from train_geometric import HALF_SENSOR  # noqa: E402
+from semmap.detection.votenet import VoteNet, VoteNetModel, bundled_weights_path
+from semmap.training import votenet
+from semmap.training.cards import card_fields, save_recalibrated, save_trained, validation_fields
+from semmap.training.options import add_room_arguments, start_run
+from semmap.training.rooms import load_rooms
 
 log = logging.getLogger("train_votenet")
-
-#: Seeds within this of a GT box count as inside it (as ``load_room``'s test of what was seen), metres.
-BOX_MARGIN = 0.02
-#: A proposal is positive within ``near`` = ``NEAR_SHARE`` x the object's largest side (clipped to
-#: ``NEAR_RANGE``, metres) of its centre, negative beyond ``FAR_RATIO`` x ``near``.
-NEAR_SHARE = 0.5
-NEAR_RANGE = (0.1, 0.3)
-FAR_RATIO = 2.0
-#: Objectness thresholds tried on the validation rooms; candidates for the calibration fit are taken at the lowest.
-THRESHOLDS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
-#: The threshold of the validation OMQs logged during training (raw scores).
-TRAINING_THRESHOLD = 0.3
-#: One-cycle schedule: warm-up over this share of training from 1/25 of the peak rate, then cosine to 1/1000 of it.
-WARMUP = 0.05
-
-
-def learning_rate(progress: float, peak: float) -> float:
-    """The learning rate at ``progress`` (0..1) through training."""
-    if progress < WARMUP:
-        return peak * (0.04 + 0.96 * progress / WARMUP)
-    cosine = 0.5 * (1.0 + np.cos(np.pi * (progress - WARMUP) / (1.0 - WARMUP)))
-    return peak * (0.001 + 0.999 * cosine)
-
-
-def votenet_loss(out: dict[str, torch.Tensor], centroids: np.ndarray, extents: np.ndarray,
-                 class_ids: np.ndarray, args) -> dict[str, torch.Tensor]:
-    """The loss terms of one room's network output against its GT boxes (map-relative), and their total."""
-    c = torch.as_tensor(centroids, dtype=torch.float32)
-    e = torch.as_tensor(extents, dtype=torch.float32)
-    zero = out["objectness"].sum() * 0.0
-    seeds, votes = out["seed_xyz"][0], out["vote_xyz"][0]
-    cluster = out["cluster_xyz"][0].detach()
-    if len(c):
-        inside = torch.all((seeds[:, None] - c[None]).abs() <= e[None] / 2 + BOX_MARGIN, dim=-1)
-        volume = torch.where(inside, e.prod(1)[None], torch.full((), float("inf")))
-        has_box = inside.any(1)
-        target = c[volume.argmin(1)]
-        vote = (votes[has_box] - target[has_box]).abs().sum(-1).mean() if has_box.any() else zero
-        near = (NEAR_SHARE * e.max(1).values).clamp(*NEAR_RANGE)
-        ratio = torch.cdist(cluster, c) / near[None]
-        best_ratio, gt = ratio.min(1)
-    else:
-        vote = zero
-        best_ratio = torch.full((cluster.shape[0],), float("inf"))
-        gt = torch.zeros(cluster.shape[0], dtype=torch.long)
-        near = torch.ones(1)
-    positive, negative = best_ratio < 1.0, best_ratio > FAR_RATIO
-    weight = 0.8 * positive.float() + 0.2 * negative.float()
-    objectness = (F.binary_cross_entropy_with_logits(out["objectness"][0], positive.float(), reduction="none")
-                  * weight).sum() / weight.sum().clamp(min=1e-6)
-    if positive.any():
-        g = gt[positive]
-        centre = ((out["centre"][0][positive] - c[g]).abs().sum(-1) / near[g]).mean()
-        size = (out["log_extent"][0][positive] - torch.log(e[g].clamp(min=0.01))).abs().sum(-1).mean()
-        sem = F.cross_entropy(out["class_logits"][0][positive], torch.as_tensor(class_ids, dtype=torch.long)[g])
-    else:
-        centre = size = sem = zero
-    total = vote + 0.5 * objectness + centre + args.size_weight * size + args.sem_weight * sem
-    return {"total": total, "vote": vote, "objectness": objectness, "centre": centre, "size": size, "sem": sem,
-            "positives": positive.sum().float()}
-
-
-def without_structure(room: Room) -> tuple[Room, float]:
-    """The room with only the points ``detect`` gives the network (``object_points``), and its floor height."""
-    points, colors, floor = object_points(room.points, room.colors)
-    return replace(room, points=points.astype(np.float32), colors=colors), floor
-
-
-def train_step(net: VoteNet, opt, room: Room, floor: float, rng: np.random.Generator, args) -> dict[str, float]:
-    """One augmented room (structure removed) through the network and the optimiser: its loss terms."""
-    points, colors, centroids, extents = augment(room, rng, args.keep_min)
-    xyz, feats, origin = prepare(points, colors, floor, rng)
-    out = net(torch.from_numpy(xyz)[None], torch.from_numpy(feats)[None], random_proposals=True)
-    losses = votenet_loss(out, centroids - origin, extents, room.class_ids, args)
-    opt.zero_grad()
-    losses["total"].backward()
-    torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-    opt.step()
-    return {k: float(v.detach()) for k, v in losses.items()}
-
-
-def above(det: Detections, threshold: float) -> Detections:
-    """The detections scoring at least ``threshold`` (after NMS at a lower threshold, the same as NMS after)."""
-    keep = det.score >= threshold
-    return Detections(det.centroids[keep], det.extents[keep], det.score[keep], det.class_logits[keep])
-
-
-def omq_targets(room: Room, det: Detections) -> np.ndarray:
-    """Each detection's class as OMQ's assignment (on raw scores) sees it: its GT object's, or -1 (background)."""
-    per_object = omq_of(room, det, raw_scores(det)).per_object
-    targets = np.full(len(det), -1)
-    tp = per_object[(per_object["kind"] == "gt") & (per_object["status"] == "TP")]
-    for proposal, cls in zip(tp["proposal"], tp["gt_class"]):
-        targets[int(proposal)] = OBJECT_CLASSES.index(cls)
-    return targets
-
-
-def mean_omq(rooms: list[Room], dets: list[Detections], calibration: BevCalibration) -> float:
-    """Mean OMQ of the rooms' detections with ``calibration``'s class probabilities."""
-    return float(np.mean([omq_of(r, d, calibration.apply(d)).omq for r, d in zip(rooms, dets)]))
-
-
-def twin_omq(model: VoteNetModel, name: str, progress: bool = True) -> dict:
-    """OMQ of ``detect`` on twin ``name`` (e.g. ``miniroom_1``) mapped as ``semmap run registration=gt`` maps it:
-    the default active path and Kinect-like noise, every frame fused at its ground-truth pose (rendered at
-    320x240 and lifted at stride 1: the pipeline's 640x480 rays at stride 2, as ``train_geometric.room_map``)."""
-    env = name.replace("_", ":", 1) if ":" not in name else name
-    source = open_source(SceneSpec(name=name, kind="twin", environment=env), sensor=HALF_SENSOR)
-    world = WorldMap(MappingConfig(stride=1))
-    for frame in tqdm(source, total=source.n_frames, desc=name, unit="frame", leave=False, disable=not progress):
-        world.integrate(frame, frame.pose_gt)
-    points, colors = world.budgeted_points()
-    start = time.perf_counter()
-    objects = detect_objects(model, DetectorConfig(), points, colors)
-    seconds = time.perf_counter() - start
-    s = score_map(source.ground_truth, objects)
-    return {"scene": name, "omq": float(s.omq), "tp": s.tp, "fp": s.fp, "fn": s.fn, "s": seconds,
-            "raw_omq": float(score_map(source.ground_truth,
-                                       detect_objects(model, DetectorConfig(labels="scores"), points, colors)).omq)}
-
-
-def choose_labels(model: VoteNetModel, val: list[Room]) -> dict:
-    """Fit the calibration on the validation rooms' detections, then set the model's calibration (the fit or the
-    identity) and objectness threshold to the pair with the best mean validation OMQ."""
-    model.threshold = THRESHOLDS[0]
-    dets = [model.predict(*budgeted(room.points, room.colors)) for room in val]
-    fitted, nll_before, nll_after = fit_calibration(dets, [omq_targets(r, d) for r, d in zip(val, dets)])
-    log.info("calibration %s: validation NLL %.4f -> %.4f over %d detections", fitted, nll_before, nll_after,
-             sum(len(d) for d in dets))
-    candidates = {"fitted": fitted, "identity": BevCalibration()}
-    sweep = {name: {t: mean_omq(val, [above(d, t) for d in dets], cal) for t in THRESHOLDS}
-             for name, cal in candidates.items()}
-    for name, by_threshold in sweep.items():
-        log.info("validation OMQ by threshold, %s calibration: %s", name,
-                 ", ".join(f"{t}: {v:.4f}" for t, v in by_threshold.items()))
-    name, threshold = max(((n, t) for n in sweep for t in THRESHOLDS), key=lambda nt: sweep[nt[0]][nt[1]])
-    model.calibration, model.threshold = candidates[name], threshold
-    log.info("kept the %s calibration at threshold %.2f", name, threshold)
-    return {"calibration": name, "fitted": vars(fitted), "threshold": threshold, "val_nll_raw": nll_before,
-            "val_nll": nll_after, "val_omq": sweep}
-
-
-def finish(model: VoteNetModel, rooms: dict[str, list[Room]], args) -> dict:
-    """``choose_labels`` on the validation rooms, then OMQ on the held-out rooms and the reference twins."""
-    labels = choose_labels(model, rooms["val"])
-    held = evaluate(model, rooms["held"], detect=detect_objects)
-    held_raw = evaluate(model, rooms["held"], labels="scores", detect=detect_objects)
-    log.info("held-out OMQ %.4f (raw scores %.4f), %.2f s per map", held["omq"], held_raw["omq"], held["s_per_map"])
-    twins = [twin_omq(model, name, not args.no_progress) for name in args.twins.split(",") if name]
-    for t in twins:
-        log.info("twin %s (reference only, ground-truth poses): OMQ %.4f (raw scores %.4f), %.2f s", t["scene"],
-                 t["omq"], t["raw_omq"], t["s"])
-    return {**labels, "val_rooms": len(rooms["val"]), "held_rooms": len(rooms["held"]), "held": held,
-            "held_raw_scores": held_raw, "twins": twins}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -246,138 +52,41 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--recalibrate", action="store_true",
                         help="no training: redo calibration, threshold and evaluation of the weights at --out")
     parser.add_argument("--no-progress", action="store_true")
-    args, command, log_path, rng = start_run(parser, argv, "train_votenet.py", append_log="recalibrate")
+    args, rooms, splits, run, rng = start_run(parser, argv, "train_votenet.py", append_log="recalibrate")
+    options = votenet.VoteNetTraining(**{f.name: getattr(args, f.name) for f in fields(votenet.VoteNetTraining)})
+    progress = not args.no_progress
+    twins = [name for name in args.twins.split(",") if name]
 
     start = time.perf_counter()
-    splits = (("val", args.val_seeds), ("held", args.held_seeds)) + ((("train", args.train_seeds),)
-                                                                      if not args.recalibrate else ())
-    rooms = {name: [load_room(s, args) for s in tqdm(seeds, desc=f"{name} rooms", disable=args.no_progress)]
-             for name, seeds in splits}
+    seeds = {"val": splits.val, "held": splits.held, **({} if args.recalibrate else {"train": splits.train})}
+    data = {name: load_rooms(s, rooms, f"{name} rooms", progress) for name, s in seeds.items()}
     if args.recalibrate:
         model = VoteNetModel.load(args.out)
-        post = finish(model, rooms, args)
+        post = votenet.finish(model, data, twins, progress)
         log.info("summary %s", json.dumps(post))
-        save_recalibrated(model, args.out, command, post, labels_and_results(post), "votenet")
+        save_recalibrated(model, args.out, run, post, votenet.labels_and_results(post), "votenet")
         return 0
-    train = [without_structure(room) for room in tqdm(rooms["train"], desc="structure", disable=args.no_progress)]
+    train = [votenet.without_structure(room) for room in tqdm(data["train"], desc="structure", disable=not progress)]
     t_data = time.perf_counter() - start
     log.info("rooms: %s; %d seen GT objects in the training rooms (of %d); data in %.0f s",
-             {k: len(v) for k, v in rooms.items()}, sum(len(r.class_ids) for r, _ in train),
+             {k: len(v) for k, v in data.items()}, sum(len(r.class_ids) for r, _ in train),
              sum(len(r.gt) for r, _ in train), t_data)
 
-    net = VoteNet()
-    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
-    planned = args.epochs * len(train)
-    model = VoteNetModel(net, BevCalibration(), TRAINING_THRESHOLD, {})
     start = time.perf_counter()
-    history, steps, out_of_time = [], 0, False
-    with tqdm(total=planned, desc="train", unit="step", disable=args.no_progress) as bar:
-        for epoch in range(args.epochs):
-            net.train()
-            losses = []
-            for i in rng.permutation(len(train)):
-                spent = (time.perf_counter() - start) / (args.minutes * 60) if args.minutes else 0.0
-                progress = max(steps / planned, spent)
-                if progress >= 1.0:
-                    out_of_time = True
-                    break
-                for group in opt.param_groups:
-                    group["lr"] = learning_rate(progress, args.lr)
-                losses.append(train_step(net, opt, *train[i], rng, args))
-                steps += 1
-                bar.update()
-            if not losses:
-                break
-            row = {k: round(float(np.mean([step[k] for step in losses])), 4) for k in losses[0]}
-            row.update(epoch=epoch, steps=len(losses), minutes=round((time.perf_counter() - start) / 60, 2))
-            if (epoch + 1) % args.eval_every == 0 or epoch == args.epochs - 1 or out_of_time:
-                net.eval()
-                raw = evaluate(model, rooms["val"], labels="scores", detect=detect_objects)
-                row["val_omq_raw"] = round(raw["omq"], 4)
-            history.append(row)
-            log.info("epoch %d: loss %.4f (vote %.4f, objectness %.4f, centre %.4f, size %.4f, semantic %.4f; "
-                     "%.1f positives a room)%s (%.1f min)", epoch, row["total"], row["vote"], row["objectness"],
-                     row["centre"], row["size"], row["sem"], row["positives"],
-                     f", validation OMQ (raw scores, threshold {TRAINING_THRESHOLD}) {row['val_omq_raw']:.4f}"
-                     if "val_omq_raw" in row else "", row["minutes"])
-            if out_of_time:
-                log.info("training stopped at its time limit (%.0f min) after %d of %d steps", args.minutes, steps,
-                         planned)
-                break
+    model, history, steps = votenet.train(VoteNet(), train, data["val"], options, rng, progress)
     t_train = time.perf_counter() - start
-    net.eval()
-
-    post = finish(model, rooms, args)
-    summary = {"train_rooms": len(train), "steps": steps, "planned_steps": planned, "epochs_run": len(history),
-               "data_s": round(t_data), "train_s": round(t_train), "s_per_step": round(t_train / steps, 3), **post}
+    post = votenet.finish(model, data, twins, progress)
+    summary = {"train_rooms": len(train), "steps": steps, "planned_steps": options.epochs * len(train),
+               "epochs_run": len(history), "data_s": round(t_data), "train_s": round(t_train),
+               "s_per_step": round(t_train / steps, 3), **post}
     log.info("summary %s", json.dumps(summary))
-    model.provenance = {"command": command, "train_seeds": f"{args.train_seeds[0]}-{args.train_seeds[-1]}",
+    model.provenance = {"command": run.command, "train_seeds": f"{splits.train[0]}-{splits.train[-1]}",
                         "steps": steps, "held_omq": post["held"]["omq"]}
-    card = card_fields(args, command, post["held"], validation=validation_fields(post))
-    save_trained(model, args.out, render_note(args, command, summary, history, log_path), "votenet", card)
+    card = card_fields(run, splits, rooms, options.train_seed, post["held"], validation=validation_fields(post))
+    log_path = run.notes / f"{args.out.stem}_train.log"
+    note = votenet.render_note(args.out, run, rooms, splits, options, summary, history, log_path)
+    save_trained(model, args.out, run, note, "votenet", card)
     return 0
-
-
-def render_note(args, command: str, s: dict, history: list[dict], log_path: Path) -> str:
-    """The ``.md`` note written beside the weights."""
-    tr, va, he = args.train_seeds, args.val_seeds, args.held_seeds
-    curve = "\n".join(f"| {h['epoch']} | {h['total']:.4f} | {h['vote']:.4f} | {h['objectness']:.4f} | "
-                      f"{h['centre']:.4f} | {h['size']:.4f} | {h['sem']:.4f} | {h.get('val_omq_raw', '')} | "
-                      f"{h['minutes']} |" for h in history if "val_omq_raw" in h or h["epoch"] == 0)
-    net = VoteNet()
-    return f"""# `{args.out.name}`: the `votenet` detector's network
-
-Made by `{command}` (`experiments/train_votenet.py`; data {s['data_s']} s, training {s['train_s']} s =
-{s['train_s'] / 60:.1f} min on one thread of the shared 2-core CPU, {s['s_per_step']} s a step). The log of that
-run is `{log_path.name}`.
-
-- Data: random rooms only, never the miniroom/house twins: train layout seeds {tr[0]}-{tr[-1]} ({s['train_rooms']}
-  rooms), validation seeds {va[0]}-{va[-1]} ({s['val_rooms']} rooms: calibration and threshold), held-out seeds
-  {he[0]}-{he[-1]} ({s['held_rooms']} rooms: these numbers only); the maps and targets of
-  `train_detector.load_room` (cached under `{args.cache}`; GT objects with fewer than {args.min_gt_points} map
-  points in their box are not targets).
-- Input: {N_POINTS:,} points drawn from the map's points that are not floor, ceiling or wall
-  (`geometric.find_structure`), colour and height above the floor. Network: `VoteNet` (set abstraction
-  {[(n, r, k) for n, r, k, _ in SA_LAYERS]} as (centres, radius, neighbours), two feature propagations to
-  {SA_LAYERS[1][0]} seeds, voting, 256 proposals: drawn at random among the votes in training, by FPS in
-  `detect`), {sum(p.numel() for p in net.parameters()):,} parameters, stored in float16.
-- Training: {s['steps']} steps ({s['epochs_run']} epochs of the {s['train_rooms']} rooms; {s['planned_steps']}
-  planned, at most {args.minutes:.0f} min) of one freshly augmented room
-  (`train_detector.augment`: rotation by k x 90 degrees, flips, shifts, {args.keep_min:.0%}-100% of the points
-  kept, colour gain and offset); vote + 0.5 objectness + centre + {args.size_weight} size + {args.sem_weight}
-  semantic loss; AdamW lr {args.lr} (one cycle over the progress), weight decay {args.weight_decay}, torch and
-  numpy seed {args.train_seed}.
-
-{labels_and_results(s)}
-## Training curve (mean losses over each epoch; validation OMQ with raw scores at threshold {TRAINING_THRESHOLD})
-
-| epoch | total | vote | objectness | centre | size | semantic | validation OMQ | minutes |
-|---:|---:|---:|---:|---:|---:|---:|---:|---:|
-{curve}
-"""
-
-
-def labels_and_results(s: dict) -> str:
-    """The note's calibration, held-out and twin paragraphs of ``finish``'s results ``s``."""
-    cal, h, hr = s["fitted"], s["held"], s["held_raw_scores"]
-    sweeps = "; ".join(f"{name}: " + ", ".join(f"{t}: {v:.4f}" for t, v in by_threshold.items())
-                       for name, by_threshold in s["val_omq"].items())
-    twins = "\n".join(f"- twin `{t['scene']}` (one map, 300 active-path frames fused at ground-truth poses; never "
-                      f"used to train or choose anything): OMQ {t['omq']:.4f} (raw scores {t['raw_omq']:.4f}); "
-                      f"TP {t['tp']}, FP {t['fp']}, FN {t['fn']}; {t['s']:.2f} s" for t in s["twins"])
-    return f"""- Calibration fitted on the validation rooms' detections (objectness >= {THRESHOLDS[0]}, labelled by
-  OMQ's assignment): a = {cal['a']:.3f}, b = {cal['b']:.3f}, T = {cal['temperature']:.3f}; NLL {s['val_nll_raw']:.3f}
-  with the raw scores -> {s['val_nll']:.3f}. Validation OMQ by calibration and objectness threshold: {sweeps};
-  kept **the {s['calibration']} calibration at threshold {s['threshold']}** (what `labels=calibrated` applies).
-
-## Held-out random rooms ({s['held_rooms']}, ground-truth poses, point budget {POINT_BUDGET:,}, as `detect` runs)
-
-- calibrated labels (the default): **mean OMQ {h['omq']:.4f}**; TP {h['tp']}, FP {h['fp']}, FN {h['fn']} in all;
-  {h['s_per_map']:.2f} s per map on average, {h['s_per_map_max']:.2f} s at most.
-- raw scores (`detector.labels=scores`): mean OMQ {hr['omq']:.4f}; TP {hr['tp']}, FP {hr['fp']}, FN {hr['fn']}.
-- per room (calibrated): {h['omq_per_room']}
-{twins}
-"""
 
 
 if __name__ == "__main__":
