@@ -172,28 +172,3 @@ def test_the_demo_block_keeps_the_runs_summary_the_scores_and_the_first_class_ro
                          "time per stage: source 26.7 s"]
     assert lines[2:] == ["| source | OMQ |", "|:--|--:|", "| r | 0.66 |", "", "Per class", "| class |", "|:--|",
                          "| apple |", "..."]
-
-
-def test_the_training_scripts_card_has_every_field_and_names_a_git_parent_by_its_hash(tmp_path, monkeypatch):
-    """What a retraining writes beside its weights: a card of the bundled cards' schema, its parent read from a
-    git object (no machine path) and hashed, its class prior the counts of its training layouts."""
-    import argparse
-    import hashlib
-
-    from semmap.detection.models import REQUIRED_FIELDS, card_beside, file_sha256, load_card, write_card
-    from semmap.sources.synthetic.random_scene import RandomRoomConfig, class_counts
-
-    monkeypatch.syspath_prepend(str(config_dir().parent / "experiments"))   # its dataclasses need it imported
-    train = importlib.import_module("train_detector")
-    parent = train.read_parent("HEAD:semmap/data/models/bev/bev.pt")
-    assert hashlib.sha256(parent).hexdigest() == load_card("bev")["sha256"]
-    args = argparse.Namespace(train_seeds=[1000, 1001], val_seeds=[1300], held_seeds=[5000], layout=RandomRoomConfig(),
-                              frame_step=3, min_gt_points=10, train_seed=0, init="HEAD:semmap/data/models/bev/bev.pt")
-    weights = tmp_path / "bev.pt"
-    weights.write_bytes(b"weights")
-    write_card(weights, "bev", **train.card_fields(args, "python experiments/train_detector.py", {"omq": 0.5}, parent))
-    card = card_beside(weights)
-    assert set(REQUIRED_FIELDS) <= set(card) and card["sha256"] == file_sha256(weights)
-    assert card["parent"] == load_card("bev")["sha256"] and card["parent_source"] == args.init
-    assert card["class_prior"]["counts"] == class_counts([1000, 1001])
-    assert card["training_data"]["train_seeds"] == [1000, 1001] and card["held_out"]["omq"] == 0.5

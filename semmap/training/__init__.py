@@ -7,7 +7,8 @@ Every learned model is fitted on random rooms only, never on a twin, so the twin
 - ``augment``: a fresh view of a room for each training step;
 - ``evaluate``: OMQ of a learned detector on random rooms, and the label calibration fitted to OMQ's matches;
 - ``cards``: the model card and note a run writes beside its weights;
-- ``options``: the command-line options the scripts share and the start of a run.
+- ``options``: the command-line options the scripts share and the start of a run;
+- ``bev``, ``votenet``, ``geometric``, ``ensemble``, ``calibration``: each model's training or fit.
 
 This package sits above the pipeline's stages: it imports them, and no stage imports it
 (``tests/test_imports.py``).
