@@ -1,17 +1,21 @@
 """Every ablation in conf/experiment/ composes into a valid run config, and every job its sweep would launch
-does too (a typo in a swept key or option fails here, not an hour into a sweep)."""
+does too (a typo in a swept key or option fails here, not an hour into a sweep); the scripts in experiments/
+import only the package, and each training script runs end to end in a tiny configuration."""
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import itertools
 import json
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from semmap.config import config_dir, to_schema
+from semmap.detection.models import REQUIRED_FIELDS, card_beside, file_sha256
 from semmap.pipeline import PipelineConfig
 from semmap.report import LADDER
 
@@ -65,9 +69,12 @@ def test_the_ladder_adds_one_fix_at_a_time():
     assert calibrated.detector.labels == "calibrated" and calibrated.registration == icp.registration
 
 
+SCRIPTS = config_dir().parent / "experiments"
+
+
 def _script(name: str):
     """An ``experiments/`` script as a module (experiments/ is not a package)."""
-    path = config_dir().parent / "experiments" / f"{name}.py"
+    path = SCRIPTS / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"experiments_{name}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -172,3 +179,110 @@ def test_the_demo_block_keeps_the_runs_summary_the_scores_and_the_first_class_ro
                          "time per stage: source 26.7 s"]
     assert lines[2:] == ["| source | OMQ |", "|:--|--:|", "| r | 0.66 |", "", "Per class", "| class |", "|:--|",
                          "| apple |", "..."]
+
+
+def test_the_scripts_import_the_package_and_no_other_script_and_edit_no_import_path():
+    scripts = sorted(SCRIPTS.glob("*.py"))
+    names = {p.stem for p in scripts}
+    assert {"train_detector", "train_votenet", "train_geometric", "fit_ensemble", "calibrate_detector"} <= names
+    for path in scripts:
+        tree = ast.parse(path.read_text(), str(path))
+        imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
+                    for alias in node.names}
+        imported |= {node.module.split(".")[0] for node in ast.walk(tree)
+                     if isinstance(node, ast.ImportFrom) and node.module}
+        assert not imported & names, f"{path.name} imports {sorted(imported & names)}"
+        assert "sys.path" not in path.read_text(), path.name
+
+
+# --- the training scripts, end to end in a tiny configuration (a few rooms, an epoch) -------------------------
+
+#: Two training rooms, one validation and one held-out room: rendered once for every script below.
+TINY = ["--train-seeds", "1000-1001", "--val-seeds", "1300", "--held-seeds", "5000", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def rooms(tmp_path_factory):
+    """The room cache the tiny runs share."""
+    return tmp_path_factory.mktemp("rooms")
+
+
+def _card(weights, name: str, script: str) -> dict:
+    """The card beside ``weights``: valid JSON of the bundled cards' schema, naming the file and the command."""
+    card = card_beside(weights)
+    assert set(REQUIRED_FIELDS) <= set(card) and card["name"] == name
+    assert card["file"] == weights.name and card["sha256"] == file_sha256(weights)
+    assert card["command"].startswith(f"python experiments/{script}.py ")
+    assert card["training_data"]["kind"] == "random_rooms"
+    return card
+
+
+@pytest.mark.slow
+def test_train_detector_writes_weights_a_card_and_a_note_and_recalibrates_them(tmp_path, rooms):
+    from semmap.detection.bev import BevModel
+
+    out, notes = tmp_path / "bev" / "bev.pt", tmp_path / "notes"
+    common = [*TINY, "--cache", str(rooms), "--out", str(out), "--run-dir", str(notes)]
+    assert _script("train_detector").main([*common, "--epochs", "1"]) == 0
+    card = _card(out, "bev", "train_detector")
+    assert card["held_out"]["omq"] >= 0 and card["validation"]["threshold"] > 0
+    assert card["training_data"]["train_seeds"] == [1000, 1001] and card["class_prior"]["kind"] == "counts"
+    assert BevModel.load(out).threshold == card["validation"]["threshold"]
+    assert (notes / "bev.md").read_text().startswith("# `bev.pt`")
+    assert _script("train_detector").main([*common, "--recalibrate"]) == 0
+    card = _card(out, "bev", "train_detector")
+    assert "--recalibrate" in card["recalibrated"]["command"] and "## Recalibrated by" in (notes / "bev.md").read_text()
+
+
+@pytest.mark.slow
+def test_train_votenet_writes_weights_and_a_card(tmp_path, rooms):
+    from semmap.detection.votenet import VoteNetModel
+
+    out = tmp_path / "votenet.pt"
+    assert _script("train_votenet").main([*TINY, "--cache", str(rooms), "--out", str(out), "--run-dir",
+                                          str(tmp_path), "--epochs", "1", "--twins", ""]) == 0
+    card = _card(out, "votenet", "train_votenet")
+    assert card["held_out"]["omq"] >= 0 and VoteNetModel.load(out).threshold == card["validation"]["threshold"]
+    assert (tmp_path / "votenet.md").exists()
+
+
+@pytest.mark.slow
+def test_train_geometric_writes_the_classifier_and_a_card(tmp_path, rooms):
+    from semmap.detection.geometric import GeometricClassifier
+
+    out = tmp_path / "geometric.npz"
+    assert _script("train_geometric").main(["--train-seeds", "1000-1001", "--held-seeds", "5000", "--no-progress",
+                                            "--cache", str(rooms), "--out", str(out), "--run-dir", str(tmp_path),
+                                            "--epochs", "2"]) == 0
+    card = _card(out, "geometric", "train_geometric")
+    assert "val_seeds" not in card["training_data"] and "min_gt_points" not in card["training_data"]
+    assert card["validation"]["temperature"] > 0 and 0 <= card["held_out"]["accuracy"] <= 1
+    with np.load(out) as arrays:
+        assert float(GeometricClassifier(dict(arrays)).temperature) == pytest.approx(card["validation"]["temperature"])
+    assert (tmp_path / "geometric.md").exists()
+
+
+@pytest.mark.slow
+def test_fit_ensemble_writes_a_routing_and_a_card_naming_its_members_weights(tmp_path, rooms):
+    out = tmp_path / "ensemble.json"
+    assert _script("fit_ensemble").main([*TINY, "--cache", str(rooms), "--out", str(out), "--run-dir",
+                                         str(tmp_path)]) == 0
+    card = _card(out, "ensemble", "fit_ensemble")
+    routing = json.loads(out.read_text())
+    assert set(routing["routing"].values()) <= {"bev", "geometric"} and routing["validation_seeds"] == [1300]
+    assert set(card["members"]) == {"bev", "geometric"} and card["class_prior"] is None
+    assert (tmp_path / "ensemble.md").exists()
+
+
+@pytest.mark.slow
+def test_calibrate_detector_writes_the_calibration_and_a_card(tmp_path):
+    from semmap.detection.calibration import calibration_model
+
+    name = calibration_model("lift2d")
+    out = tmp_path / name / f"{name}.json"
+    assert _script("calibrate_detector").main(["--fit-seeds", "5000", "--eval-seeds", "6000", "--frames", "12",
+                                               "--out", str(out), "--run-dir", str(tmp_path)]) == 0
+    card = _card(out, name, "calibrate_detector")
+    assert set(card["held_out"]["labels"]) == {"one-hot 0.9 (the report's)", "one-hot 1.0", "raw scores",
+                                               "calibrated"}
+    assert json.loads(out.read_text())["provenance"]["frames"] == 12 and (tmp_path / f"{name}.md").exists()
