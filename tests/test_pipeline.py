@@ -65,6 +65,34 @@ def test_the_registration_log_shows_the_frame_where_drift_entered_and_the_step_t
     assert "error_m" not in registration_log(reports, estimated, None)
 
 
+def test_register_streams_an_incremental_variants_poses_and_defers_a_batch_variants_frames():
+    """The loop semmap run and the registration bench share: an incremental variant's poses reach ``fuse`` as
+    they are registered; a batch variant's frames wait until its final poses are known."""
+    from semmap.pipeline import fuse_deferred, register
+    from semmap.registration import RegistrationConfig, make_registrar
+    from semmap.sources import open_source
+    from semmap.sources.spec import SceneSpec
+    from semmap.sources.synthetic.paths import PathConfig
+    from semmap.sources.synthetic.render import SensorConfig
+
+    source = open_source(SceneSpec(), PathConfig(max_frames=6),
+                         SensorConfig(width=160, height=120, fx=131.25, fy=131.25, cx=79.5, cy=59.5), seed=0)
+    frames = [source.frame(i) for i in range(source.n_frames)]
+    fused = []
+    gt = register(make_registrar(RegistrationConfig(method="gt")), frames, lambda f, p, t: fused.append((f, p, t)))
+    assert [f.index for f, _, _ in fused] == [f.index for f in frames] and all(t for _, _, t in fused)
+    np.testing.assert_allclose(gt.poses, [f.pose_gt for f in frames], atol=1e-12)
+    np.testing.assert_allclose(gt.truth().poses, gt.poses, atol=1e-12)
+    assert gt.deferred == [] and len(gt.step_seconds) == 6 and gt.seconds >= gt.finish_seconds
+    registrar = make_registrar(RegistrationConfig(method="multiway"))
+    fused.clear()
+    batch = register(registrar, frames, lambda f, p, t: fused.append((f, p, t)))
+    assert fused == [] and len(batch.deferred) == 6 and batch.streamed.shape == batch.poses.shape == (6, 4, 4)
+    fuse_deferred(registrar, batch, lambda f, p, t: fused.append((f, p, t)))
+    assert len(fused) == 6 and batch.deferred == []
+    np.testing.assert_allclose(np.array([p for _, p, _ in fused]), batch.poses)
+
+
 def test_replaying_a_runs_trajectory_reproduces_its_map_and_a_short_file_names_the_missing_frame(tmp_path):
     args = ["scene=miniroom_1", "detector=oracle", "record.enabled=false", *SMALL]
     proc, icp = semmap_run(["registration=icp", "max_frames=8", *args], tmp_path / "icp")
