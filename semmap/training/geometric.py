@@ -285,9 +285,11 @@ Made by `{run.command}` (`experiments/train_geometric.py`, {s['data_s'] + s['tra
 
 ## Results
 
-- Candidates (whole clusters and the parts of split ones): {s['train_candidates']} train, {s['held_candidates']} held-out.
+- Candidates (whole clusters and the parts of split ones): {s['train_candidates']} train,
+  {s['held_candidates']} held-out.
 - Accuracy over the 31 labels: train {s['train_accuracy']:.3f}, **held-out {s['held_accuracy']:.3f}**; held-out
-  object candidates alone {s['held_accuracy_objects']:.3f}; object vs not-an-object {s['held_object_vs_not_accuracy']:.3f}.
+  object candidates alone {s['held_accuracy_objects']:.3f}; object vs not-an-object
+  {s['held_object_vs_not_accuracy']:.3f}.
 - Held-out GT objects with some candidate above the label IoU (segmentation recall): {s['held_gt_found']} /
   {s['held_gt']}.
 - `detect` on the held-out rooms (candidate selection included, ground-truth poses): mean OMQ
