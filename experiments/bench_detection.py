@@ -29,7 +29,8 @@ from tqdm import tqdm
 from semmap.config import compose_config
 from semmap.detection import DETECTORS as REGISTERED
 from semmap.detection import make_detector
-from semmap.evaluation.omq import ClassVocabulary, score_map
+from semmap.evaluation.omq import score_map
+from semmap.io.benchbot import ClassVocabulary
 from semmap.mapping import WorldMap
 from semmap.pipeline import PipelineConfig, detector_config_for, open_scene
 from semmap.tables import markdown

@@ -39,13 +39,14 @@ import numpy as np
 import pandas as pd
 
 from semmap.app import launch
+from semmap.boxes import box_overlaps
 from semmap.detection import DETECTORS as REGISTERED
-from semmap.evaluation.omq import box_overlaps, loss_breakdown
+from semmap.evaluation.omq import loss_breakdown
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
 from semmap.registration import ESTIMATORS
-from semmap.sources.tum import load_cabinet_cuboid
 from semmap.reports import checkout_commit
+from semmap.sources.tum import load_cabinet_cuboid
 from semmap.tables import collect_runs, markdown
 
 log = logging.getLogger("eval_detectors")

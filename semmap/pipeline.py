@@ -28,10 +28,10 @@ from tqdm import tqdm
 from semmap import record
 from semmap.config import register_schema
 from semmap.detection import DetectorConfig, make_detector
-from semmap.evaluation.omq import ClassVocabulary, score_map
+from semmap.evaluation.omq import score_map
 from semmap.evaluation.trajectory import trajectory_errors
 from semmap.faults import FaultConfig, inject
-from semmap.io.benchbot import write_results
+from semmap.io.benchbot import ClassVocabulary, write_results
 from semmap.io.files import atomic_write_text
 from semmap.io.tum import write_tum_trajectory
 from semmap.mapping import MappingConfig, WorldMap

@@ -44,7 +44,7 @@ import rerun.blueprint as rrb
 from PIL import Image as PILImage
 
 from semmap.detection.base import CLASS_LIST
-from semmap.evaluation.omq import ClassVocabulary
+from semmap.io.benchbot import ClassVocabulary
 from semmap.io.files import partial_path
 from semmap.types import Frame, GroundTruthMap, Intrinsics, ObjectMap, Trajectory
 

@@ -1,6 +1,7 @@
 """``semmap``'s modules import one another without a cycle, function-level imports included, the detectors
-reach into no earlier stage's modules (they get their data from the frames and the map), and no stage imports
-the training package (it sits above them)."""
+reach into no earlier stage's modules (they get their data from the frames and the map), the sources and the
+detectors import no evaluation module (what they share with it lives below them all), and no stage imports the
+training package (it sits above them)."""
 
 from __future__ import annotations
 
@@ -105,6 +106,16 @@ def test_detection_reaches_into_no_earlier_stage():
     for module, imported in graph.items():
         if module.startswith("semmap.detection"):
             reaches = sorted(m for m in imported if m.startswith(earlier))
+            assert not reaches, f"{module} imports {reaches}"
+
+
+def test_sources_and_detection_import_no_evaluation_module():
+    """What a source or a detector shares with OMQ (box overlaps, the class lookup) lives in modules below the
+    stages (``semmap.boxes``, ``semmap.io.benchbot``), so no stage reaches into the evaluation's internals."""
+    graph = import_graph()
+    for module, imported in graph.items():
+        if module.startswith(("semmap.sources", "semmap.detection")):
+            reaches = sorted(m for m in imported if m.startswith("semmap.evaluation"))
             assert not reaches, f"{module} imports {reaches}"
 
 

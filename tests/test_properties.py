@@ -19,8 +19,9 @@ from hypothesis import strategies as st
 from conftest import gt_doc, one_hot, results_doc
 from semmap.arrays import sorted_unique, union_sorted
 from semmap.errors import InputError
-from semmap.evaluation.omq import ClassVocabulary, score_map
-from semmap.io.benchbot import DEFAULT_CLASS_LIST, DEFAULT_TASK, parse_ground_truth, parse_results, results_to_dict
+from semmap.evaluation.omq import score_map
+from semmap.io.benchbot import (DEFAULT_CLASS_LIST, DEFAULT_TASK, ClassVocabulary, parse_ground_truth, parse_results,
+                                results_to_dict)
 from semmap.types import Environment, GroundTruthMap, ObjectMap
 
 CLASSES = DEFAULT_CLASS_LIST[:-1]  # the 30 object classes, without background

@@ -11,7 +11,8 @@ import pytest
 from PIL import Image as PILImage
 
 from semmap.detection.base import CLASS_LIST
-from semmap.evaluation.omq import ClassVocabulary, score_map
+from semmap.evaluation.omq import score_map
+from semmap.io.benchbot import ClassVocabulary
 from semmap.record import (
     STATUS_RADII,
     RecordConfig,

@@ -50,8 +50,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from semmap.boxes import box_overlaps
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
-from semmap.evaluation.omq import box_overlaps
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)

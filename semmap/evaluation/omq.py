@@ -30,61 +30,21 @@ from __future__ import annotations
 import math
 
 import logging
-from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
+from semmap.boxes import box_overlaps
 from semmap.errors import InputError
-from semmap.io.benchbot import ResultsFile, load_ground_truths
+from semmap.io.benchbot import ClassVocabulary, ResultsFile, load_ground_truths
 from semmap.types import GroundTruthMap, ObjectMap, Scores
 
 log = logging.getLogger(__name__)
 
-BACKGROUND = "background"
-
 #: The share of a proposal's volume that must lie inside an ``isgroup`` GT box for the proposal to be ignored.
 GROUP_INSIDE_FRACTION = 0.5
-
-
-@dataclass(frozen=True)
-class ClassVocabulary:
-    """The evaluation class list (alphabetical, background last) and the name lookup into it."""
-
-    classes: tuple[str, ...]
-    synonyms: dict[str, str]
-
-    @classmethod
-    def from_ground_truths(cls, gts: list[GroundTruthMap]) -> "ClassVocabulary":
-        """Merge the GT class lists as the official code does; only the first GT's synonyms are used."""
-        names = sorted({c for gt in gts for c in gt.class_list})
-        synonyms = dict(gts[0].synonyms) if gts else {}
-        bg = [c for c in names if c == BACKGROUND or synonyms.get(c) == BACKGROUND]
-        if len(bg) > 1:
-            raise InputError(f"more than one class list entry means background: {bg}", field="ground_truth.class_list")
-        names = [c for c in names if c not in bg] + (bg or [BACKGROUND])
-        return cls(tuple(names), synonyms)
-
-    @cached_property
-    def _index(self) -> dict[str, int]:
-        return {c: i for i, c in enumerate(self.classes)}
-
-    @property
-    def background(self) -> int:
-        """Index of the background class (always the last)."""
-        return len(self.classes) - 1
-
-    def lookup(self, name: str) -> int | None:
-        """Index of ``name`` (lower-cased, through synonym chains), or None if it names no class."""
-        index = self._index
-        n, seen = name.lower(), set()
-        while n not in index and n in self.synonyms and n not in seen:
-            seen.add(n)
-            n = self.synonyms[n]
-        return index.get(n)
 
 
 def sanitise_label_probs(object_map: ObjectMap, vocab: ClassVocabulary) -> np.ndarray:
@@ -103,16 +63,6 @@ def sanitise_label_probs(object_map: ObjectMap, vocab: ClassVocabulary) -> np.nd
     probs[over] /= total[over]
     probs[~over, vocab.background] += 1.0 - total[~over, 0]
     return probs
-
-
-def box_overlaps(c_a: np.ndarray, e_a: np.ndarray, c_b: np.ndarray, e_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairwise axis-aligned intersection volumes (A x B) and IoUs of boxes given by centroid and full extent."""
-    lo = np.maximum((c_a - e_a / 2)[:, None], (c_b - e_b / 2)[None])
-    hi = np.minimum((c_a + e_a / 2)[:, None], (c_b + e_b / 2)[None])
-    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=-1)
-    union = np.prod(e_a, axis=1)[:, None] + np.prod(e_b, axis=1)[None] - inter
-    iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return inter, iou
 
 
 def _as_float32_quality(q: np.ndarray) -> np.ndarray:

@@ -3,7 +3,8 @@
 Readers check what the official validator checks (and a little more: finite numbers, non-negative extents)
 and raise ``InputError`` naming the file and the field, e.g.
 ``run/results.json: results.objects[3].label_probs: expected 31 numbers (len(class_list)), got 30``.
-Writers produce files the official ``benchbot_eval`` accepts, written atomically.
+Writers produce files the official ``benchbot_eval`` accepts, written atomically. ``ClassVocabulary`` looks
+class names up as the official evaluation does (lower-cased, through the ground truth's synonyms).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import json
 import numbers
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -32,6 +34,51 @@ DEFAULT_CLASS_LIST: tuple[str, ...] = (
     "potted plant", "mouse", "keyboard", "laptop", "cell phone", "book", "clock", "chair", "table", "couch",
     "bed", "toilet", "tv", "microwave", "toaster", "refrigerator", "oven", "sink", "person", "background",
 )
+
+#: The class that takes the probability mass of unknown names.
+BACKGROUND = "background"
+
+
+@dataclass(frozen=True)
+class ClassVocabulary:
+    """A class list (background last) and the lookup of class names into it through a ground truth's synonyms.
+
+    OMQ evaluates on the list ``from_ground_truths`` merges; the sources and the recorder look names up in
+    ``DEFAULT_CLASS_LIST``. It lives with the format, below every stage, so that none imports another's for it.
+    """
+
+    classes: tuple[str, ...]
+    synonyms: dict[str, str]
+
+    @classmethod
+    def from_ground_truths(cls, gts: list[GroundTruthMap]) -> "ClassVocabulary":
+        """Merge the GT class lists as the official code does; only the first GT's synonyms are used."""
+        names = sorted({c for gt in gts for c in gt.class_list})
+        synonyms = dict(gts[0].synonyms) if gts else {}
+        bg = [c for c in names if c == BACKGROUND or synonyms.get(c) == BACKGROUND]
+        if len(bg) > 1:
+            raise InputError(f"more than one class list entry means background: {bg}", field="ground_truth.class_list")
+        names = [c for c in names if c not in bg] + (bg or [BACKGROUND])
+        return cls(tuple(names), synonyms)
+
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {c: i for i, c in enumerate(self.classes)}
+
+    @property
+    def background(self) -> int:
+        """Index of the background class (always the last)."""
+        return len(self.classes) - 1
+
+    def lookup(self, name: str) -> int | None:
+        """Index of ``name`` (lower-cased, through synonym chains), or None if it names no class."""
+        index = self._index
+        n, seen = name.lower(), set()
+        while n not in index and n in self.synonyms and n not in seen:
+            seen.add(n)
+            n = self.synonyms[n]
+        return index.get(n)
+
 
 #: The task a results file claims when the caller names none (the passive, ground-truth-pose task).
 DEFAULT_TASK: dict[str, Any] = {

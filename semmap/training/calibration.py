@@ -19,7 +19,8 @@ from tqdm import tqdm
 from semmap.detection import make_detector
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES, finalise
 from semmap.detection.calibration import fit
-from semmap.evaluation.omq import ClassVocabulary, combine, score_map
+from semmap.evaluation.omq import combine, score_map
+from semmap.io.benchbot import ClassVocabulary
 from semmap.pipeline import PipelineConfig
 from semmap.sources import open_source
 from semmap.sources.synthetic.random_scene import LAYOUT_VERSION

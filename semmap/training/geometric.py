@@ -21,12 +21,14 @@ import torch
 from scipy.optimize import minimize_scalar
 from tqdm import tqdm
 
+from semmap.boxes import box_overlaps
 from semmap.detection import DetectorConfig
 from semmap.detection.base import OBJECT_CLASSES, finalise
 from semmap.detection.geometric import (CLASSIFIER_LABELS, CLUSTER_VOXEL, FEATURE_NAMES, NON_OBJECT, WHOLE,
                                         GeometricClassifier, Segmentation, cluster_points, find_structure, segment,
                                         select_candidates)
-from semmap.evaluation.omq import ClassVocabulary, box_overlaps, score_map
+from semmap.evaluation.omq import score_map
+from semmap.io.benchbot import ClassVocabulary
 from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.training.cards import Run
 from semmap.training.rooms import RoomSet, Splits, layout_text, room_map

@@ -15,7 +15,8 @@ from semmap.detection.calibration import Calibration, bundled_calibration, fit
 from semmap.detection.fusion import instance_mask, labelled_instances
 from semmap.detection.lift2d import Segment, erode
 from semmap.errors import InputError
-from semmap.evaluation.omq import ClassVocabulary, score_map
+from semmap.evaluation.omq import score_map
+from semmap.io.benchbot import ClassVocabulary
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -348,7 +349,7 @@ def test_bad_calibration_file_names_the_file_and_field(tmp_path):
 
 
 def test_lift2d_on_the_real_tum_cabinet_boxes_it_from_its_yolo_detections():
-    from semmap.evaluation.omq import box_overlaps
+    from semmap.boxes import box_overlaps
     from semmap.sources.tum import bundled_tum_cabinet_dir, load_cabinet_cuboid, load_tum_sequence
 
     sequence = load_tum_sequence(bundled_tum_cabinet_dir())

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+from semmap.boxes import box_overlaps
 from semmap.detection import make_detector
 from semmap.detection import DetectorConfig
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.bev import (CELL, CHANNELS, FLIPS, N_SLICES, BevDetector, BevModel, Grid,
                                   bundled_weights_path, decode, encode_targets, floor_height, make_grid, nms_3d,
                                   rasterise, unflip)
-from semmap.evaluation.omq import box_overlaps, score_map
+from semmap.evaluation.omq import score_map
 from semmap.mapping import MappingConfig, WorldMap
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec

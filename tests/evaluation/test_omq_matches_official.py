@@ -7,8 +7,8 @@ import pytest
 
 from conftest import VECTORS, load_vector
 from semmap.errors import InputError
-from semmap.evaluation.omq import ClassVocabulary, combine, evaluate, sanitise_label_probs
-from semmap.io.benchbot import parse_ground_truth, parse_results
+from semmap.evaluation.omq import combine, evaluate, sanitise_label_probs
+from semmap.io.benchbot import ClassVocabulary, parse_ground_truth, parse_results
 
 SCORED = [p.stem for p in VECTORS if not load_vector(p.stem)["expected"].get("error")]
 TOLERANCE = 1e-6

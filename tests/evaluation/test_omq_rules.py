@@ -7,9 +7,10 @@ import pandas as pd
 import pytest
 
 from conftest import gt_doc, one_hot, results_doc
+from semmap.boxes import box_overlaps
 from semmap.errors import InputError
-from semmap.evaluation.omq import ClassVocabulary, box_overlaps, loss_breakdown, sanitise_label_probs, score_map
-from semmap.io.benchbot import DEFAULT_CLASS_LIST, parse_ground_truth, parse_results
+from semmap.evaluation.omq import loss_breakdown, sanitise_label_probs, score_map
+from semmap.io.benchbot import DEFAULT_CLASS_LIST, ClassVocabulary, parse_ground_truth, parse_results
 from semmap.types import ObjectMap
 
 BOOKS = {"class": "book", "centroid": [0, 0, 0.5], "extent": [1, 0.3, 0.3]}

@@ -22,8 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semmap.evaluation.omq import ClassVocabulary
-from semmap.io.benchbot import DEFAULT_CLASS_LIST
+from semmap.io.benchbot import DEFAULT_CLASS_LIST, ClassVocabulary
 from semmap.sources.synthetic.shapes import CLUTTER_KINDS, clutter_mesh, object_mesh, support_mesh
 from semmap.sources.synthetic.shapes.primitives import Mesh
 from semmap.types import GroundTruthMap
