@@ -1,6 +1,6 @@
 """Fit the ``ensemble`` detector's routing (class -> member) on random validation rooms; score it on held-out ones.
 
-    python experiments/fit_ensemble.py                       # bev + geometric, the bundled routing and its card
+    python experiments/fit_ensemble.py                       # the bundled routing and its card, anew
     python experiments/fit_ensemble.py --members bev geometric votenet --out /tmp/ensemble.json
 
 Every member runs once on each room's budgeted map (the rooms of ``semmap.training.rooms``: cached maps of
@@ -16,9 +16,9 @@ import json
 import logging
 import time
 
-from semmap.detection import ENSEMBLE_MEMBERS, DetectorConfig, make_detector
+from semmap.detection import DetectorConfig, ensemble_members, make_detector
 from semmap.detection.base import OBJECT_CLASSES
-from semmap.detection.ensemble import bundled_weights_path
+from semmap.detection.ensemble import bundled_weights_path, load_routing, members_of
 from semmap.detection.models import file_sha256, write_card
 from semmap.io.files import atomic_write_text
 from semmap.training import ensemble
@@ -32,7 +32,9 @@ log = logging.getLogger("fit_ensemble")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_room_arguments(parser, bundled_weights_path())
-    parser.add_argument("--members", nargs="+", default=["bev", "geometric"], choices=ENSEMBLE_MEMBERS)
+    candidates = ensemble_members()
+    parser.add_argument("--members", nargs="+", default=list(members_of(load_routing("", candidates), candidates)),
+                        choices=candidates, help="the detectors combined (default: the bundled routing's)")
     parser.add_argument("--train-seed", type=int, default=0, help="seeds torch and numpy (no training here)")
     parser.add_argument("--no-progress", action="store_true")
     args, rooms, splits, run, _ = start_run(parser, argv, "fit_ensemble.py")

@@ -6,7 +6,11 @@ training package (it sits above them)."""
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 import semmap
 
@@ -138,3 +142,25 @@ def test_no_stage_imports_the_training_package():
         if not module.startswith("semmap.training"):
             reaches = sorted(m for m in imported if m.startswith("semmap.training"))
             assert not reaches, f"{module} imports {reaches}"
+
+
+@pytest.mark.parametrize("code", [
+    "import semmap.detection",
+    "import semmap.evaluation, semmap.evaluation.omq",
+    "import semmap.cli",
+    "import semmap.pipeline",
+    "from semmap.detection import DetectorConfig, make_detector, model_files\n"
+    "make_detector(DetectorConfig(name='lift2d')); model_files('geometric')",
+])
+def test_torch_loads_only_when_a_learned_detector_is_looked_up(code):
+    """The registry imports a detector's module when it is looked up, so evaluation, the command line and a run
+    without a learned detector never pay for PyTorch."""
+    check = "import sys\n{}\nassert 'torch' not in sys.modules, sorted(m for m in sys.modules if 'torch' in m)[:5]"
+    subprocess.run([sys.executable, "-c", check.format(code)], check=True)
+
+
+def test_looking_up_a_learned_detector_loads_torch():
+    """The check above is live: the same subprocess sees PyTorch once ``bev`` is looked up."""
+    code = ("import sys\nfrom semmap.detection import detector_class\n"
+            "detector_class('bev')\nassert 'torch' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

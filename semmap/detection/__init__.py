@@ -1,7 +1,8 @@
 """Detectors: from the fused world map (and the posed frames) to an ``ObjectMap`` over the 30 RVSU classes.
 
 ``make_detector(config)`` builds the one named by ``config.name`` from the registry
-(``semmap.detection.registry``):
+(``semmap.detection.registry``, which imports a detector's module only when it is looked up, so importing this
+package loads no PyTorch):
 
 - ``none``: an empty map (mapping-only runs);
 - ``oracle``: the renderer's instance masks fused through the estimated poses (the mapping ceiling);
@@ -13,8 +14,8 @@
 """
 
 from semmap.detection.base import CLASS_LIST, Detector, DetectorSettings, MaskNoiseConfig
-from semmap.detection.registry import (DETECTORS, ENSEMBLE_MEMBERS, LEARNED, REGISTRY, DetectorConfig, make_detector,
-                                       model_files)
+from semmap.detection.registry import (DETECTORS, REGISTRY, DetectorConfig, detector_class, ensemble_members,
+                                       make_detector, model_files)
 
-__all__ = ["CLASS_LIST", "DETECTORS", "ENSEMBLE_MEMBERS", "LEARNED", "REGISTRY", "Detector", "DetectorConfig",
-           "DetectorSettings", "MaskNoiseConfig", "make_detector", "model_files"]
+__all__ = ["CLASS_LIST", "DETECTORS", "REGISTRY", "Detector", "DetectorConfig", "DetectorSettings", "MaskNoiseConfig",
+           "detector_class", "ensemble_members", "make_detector", "model_files"]

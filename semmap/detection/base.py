@@ -130,6 +130,9 @@ class Detector:
     bundled_model: ClassVar[str] = ""
     #: Whether an ``ensemble`` may combine it: a learned detector of the map's points alone.
     ensemble_member: ClassVar[bool] = False
+    #: Whether it reads the renderer's ground-truth instance masks whatever its config, and so finds nothing in
+    #: a real camera's frames (a detector whose masks come from a configurable provider does not).
+    needs_renderer_masks: ClassVar[bool] = False
 
     def __init__(self, config: DetectorSettings):
         self.config = config
@@ -145,6 +148,12 @@ class Detector:
         """The detector of ``config``. ``registry`` (every ``detector.name`` -> its class) is for detectors made
         of others (``ensemble``), which take their members' classes from it instead of importing them."""
         return cls(config)
+
+    @classmethod
+    def members(cls, weights: str, registry: Mapping[str, type[Detector]]) -> tuple[str, ...]:
+        """The detectors of ``registry`` it is made of with ``weights`` (empty: its bundled ones), whose files
+        its results depend on too; none for a detector of its own."""
+        return ()
 
     @classmethod
     def bundled_weights_path(cls) -> Path | None:

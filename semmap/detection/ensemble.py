@@ -50,6 +50,11 @@ def load_routing(path: str | Path, members: Sequence[str]) -> dict[str, str]:
     return {c: str(routing[c]) for c in OBJECT_CLASSES}
 
 
+def member_candidates(registry: Mapping[str, type[Detector]]) -> tuple[str, ...]:
+    """The detectors of ``registry`` an ensemble may combine (``Detector.ensemble_member``), in its order."""
+    return tuple(name for name, cls in registry.items() if cls.ensemble_member)
+
+
 def members_of(routing: dict[str, str], members: Sequence[str]) -> tuple[str, ...]:
     """The ``members`` a routing uses, in their order."""
     return tuple(m for m in members if m in routing.values())
@@ -83,11 +88,17 @@ class EnsembleDetector(PointMapDetector):
     def build(cls, config: DetectorSettings, registry: Mapping[str, type[Detector]]) -> EnsembleDetector:
         """The ensemble of ``config``'s routing, each member built from the registry's class under its own name
         (with its bundled weights)."""
-        candidates = tuple(name for name, member in registry.items() if member.ensemble_member)
+        candidates = member_candidates(registry)
         routing = load_routing(config.weights, candidates)
         members = {m: registry[m].build(dataclasses.replace(config, name=m, weights=""), registry)
                    for m in members_of(routing, candidates)}
         return cls(config, routing, members)
+
+    @classmethod
+    def members(cls, weights: str, registry: Mapping[str, type[Detector]]) -> tuple[str, ...]:
+        """The members the routing at ``weights`` (empty: the bundled one) combines."""
+        candidates = member_candidates(registry)
+        return members_of(load_routing(weights, candidates), candidates)
 
     def detect_points(self, points: np.ndarray, colors: np.ndarray) -> ObjectMap:
         return route({m: d.detect_points(points, colors) for m, d in self.members.items()}, self.routing)

@@ -22,6 +22,8 @@ log = logging.getLogger(__name__)
 class OracleDetector(Detector):
     """Fuses ground-truth instance masks per instance id; needs frames with ``instance_ids`` and ``class_ids``."""
 
+    needs_renderer_masks = True
+
     def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self._objects: dict[int, FusedObject] = {}

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from semmap.detection import ENSEMBLE_MEMBERS, make_detector, model_files
+from semmap.detection import ensemble_members, make_detector, model_files
 from semmap.detection import DetectorConfig
 from semmap.detection.base import CLASS_LIST, OBJECT_CLASSES
 from semmap.detection.ensemble import EnsembleDetector, bundled_weights_path, load_routing, route
@@ -54,16 +54,16 @@ def test_a_routing_file_that_misses_a_class_or_names_an_unknown_one_names_the_fi
     path = tmp_path / "routing.json"
     path.write_text(json.dumps(doc))
     with pytest.raises(InputError, match="routing") as err:
-        load_routing(path, ENSEMBLE_MEMBERS)
+        load_routing(path, ensemble_members())
     assert str(path) in str(err.value) and what in str(err.value)
     with pytest.raises(InputError, match="detector.weights"):
-        load_routing(tmp_path / "missing.json", ENSEMBLE_MEMBERS)
+        load_routing(tmp_path / "missing.json", ensemble_members())
 
 
 def test_the_bundled_routing_is_committed_with_its_note_and_uses_bev_and_geometric():
     path = bundled_weights_path()
     assert (path.parent / "card.json").exists() and (_NOTES / "ensemble.md").exists()
-    used = set(load_routing("", ENSEMBLE_MEMBERS).values())
+    used = set(load_routing("", ensemble_members()).values())
     assert used == {"bev", "geometric"}
     detector = make_detector(DetectorConfig(name="ensemble"))
     assert isinstance(detector, EnsembleDetector) and set(detector.members) == used
