@@ -41,6 +41,7 @@ import pandas as pd
 from semmap.app import launch
 from semmap.boxes import box_overlaps
 from semmap.detection import DETECTORS as REGISTERED
+from semmap.detection import detector_class
 from semmap.evaluation.omq import loss_breakdown
 from semmap.io.benchbot import load_results
 from semmap.io.files import atomic_write_text
@@ -57,9 +58,6 @@ DETECTORS = [name for name in REGISTERED if name != "none"]
 #: learned 3D detectors (and the ensemble of bev and geometric) the target is for the best of them.
 TARGETS = {"oracle": 0.8, "lift2d": 0.6, "bev": 0.45, "votenet": 0.45, "ensemble": 0.45}
 MAX_SECONDS = 2.0
-#: The detectors that run on the real TUM cabinet, which has no renderer masks (its scene gives lift2d the
-#: sequence's YOLO boxes).
-TUM = ("lift2d", "geometric", "bev", "votenet", "ensemble")
 QUIET = ["record.enabled=false", "progress=false"]
 #: Overrides that also shape the rendered frames (passed to ``semmap scene render`` too).
 FRAME_KEYS = ("scene.", "path.", "sensor.", "seed=", "sensor=", "path=")
@@ -124,6 +122,12 @@ def tum_overrides(overrides: list[str]) -> list[str]:
     """The extra overrides that also apply on the TUM cabinet: the detector's (``detector.weights=...``), not the
     synthetic scenes' path, sensor or frame settings."""
     return [o for o in overrides if o.startswith("detector.")]
+
+
+def tum_detectors(detectors: list[str]) -> list[str]:
+    """The ``detectors`` that run on the real TUM cabinet, which has no renderer masks: those that do not need
+    them (``Detector.needs_renderer_masks``; the cabinet's scene gives lift2d the sequence's YOLO boxes)."""
+    return [d for d in detectors if not detector_class(d).needs_renderer_masks]
 
 
 def tum_iou(out: Path, detectors: list[str], overrides: list[str]) -> pd.DataFrame:
@@ -227,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
                  "perfect. The omq_true_* columns keep the assignment and make one thing perfect: every match's "
                  "label (probability 1), every match's box (IoU 1), or the false positives (free).", "",
                  markdown(pd.concat(losses, ignore_index=True))]
-    tum = None if args.table_only else tum_iou(out, [d for d in args.detectors if d in TUM], args.overrides)
+    tum = None if args.table_only else tum_iou(out, tum_detectors(args.detectors), args.overrides)
     if tum is not None and len(tum):
         text += ["", "## Real TUM cabinet (ground-truth poses): best box IoU with the measured cuboid", "",
                  markdown(tum)]

@@ -26,6 +26,7 @@ from pathlib import Path
 import pandas as pd
 
 from semmap.config import compose_config, documented_fields
+from semmap.detection import DETECTORS
 from semmap.errors import InputError
 from semmap.tables import markdown
 
@@ -135,8 +136,7 @@ def _yaml(value) -> str:
     return json.dumps(value) if isinstance(value, (str, bool, list, type(None))) else repr(value)
 
 
-#: The detectors of the README's headline table, in its column order, and the poses' row names.
-HEADLINE_DETECTORS = ("oracle", "lift2d", "geometric", "bev", "votenet", "ensemble")
+#: The poses' row names in the README's headline table.
 _POSES = {"ground truth": "ground truth", "gt": "ground truth", "online": "estimated (`online`)",
           "fgr_icp": "estimated (`fgr_icp`)"}
 
@@ -146,16 +146,18 @@ def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame) -> pd.
     and estimated poses, each row with the commit it was measured at.
 
     ``omq`` is ``reports/detectors/omq.csv`` (every detector, ground truth and ``fgr_icp``), ``default_registration``
-    ``reports/detectors/default_registration.csv`` (the oracle and lift2d under ``online``, the default).
+    ``reports/detectors/default_registration.csv`` (the oracle and lift2d under ``online``, the default). The
+    columns are the registered detectors ``omq`` measured, in the registry's order.
     """
+    detectors = [d for d in DETECTORS if d in omq.columns]
     rows = []
     for _, row in omq[omq["path"] == "active"].iterrows():
         rows.append({"poses": _POSES[row["poses"]], "scenes": row["scenes"],
-                     **{d: row[d] for d in HEADLINE_DETECTORS}, "commit": row["commit"]})
+                     **{d: row[d] for d in detectors}, "commit": row["commit"]})
     online = default_registration[default_registration["registration"] == "online"]
     for scenes, column in (("miniroom:1-5", "omq_miniroom"), ("house:1-5", "omq_house")):
         by_detector = dict(zip(online["detector"], online[column]))
-        rows.append({"poses": _POSES["online"], "scenes": scenes, **{d: by_detector.get(d) for d in HEADLINE_DETECTORS},
+        rows.append({"poses": _POSES["online"], "scenes": scenes, **{d: by_detector.get(d) for d in detectors},
                      "commit": ", ".join(sorted(set(online["commit"])))})
     order = {name: i for i, name in enumerate(dict.fromkeys(_POSES.values()))}
     table = pd.DataFrame(rows)

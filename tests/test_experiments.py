@@ -88,6 +88,11 @@ def test_eval_detectors_gives_the_tum_runs_the_detector_overrides_and_no_scene_o
                                                                    "detector.class_prior=benchbot"]
 
 
+def test_eval_detectors_runs_on_the_tum_cabinet_the_detectors_that_need_no_renderer_masks():
+    assert _script("eval_detectors").tum_detectors(["oracle", "lift2d", "geometric", "bev", "ensemble"]) == [
+        "lift2d", "geometric", "bev", "ensemble"]
+
+
 def test_eval_detectors_breakdown_averages_each_scene_and_sums_the_counts(tmp_path):
     from conftest import gt_doc, one_hot, results_doc
     from semmap.evaluation.omq import loss_breakdown, score_map

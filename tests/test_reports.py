@@ -48,9 +48,10 @@ def test_an_output_block_is_the_named_file_in_a_code_fence_and_a_missing_file_is
 def test_the_headline_takes_the_active_path_rows_and_the_default_registration_with_their_commits():
     import pandas as pd
 
-    from semmap.reports import HEADLINE_DETECTORS, headline_table
+    from semmap.detection import DETECTORS
+    from semmap.reports import headline_table
 
-    detectors = dict.fromkeys(HEADLINE_DETECTORS, 0.5)
+    detectors = dict.fromkeys((d for d in DETECTORS if d != "none"), 0.5)
     omq = pd.DataFrame([{"poses": "ground truth", "path": "active", "scenes": "miniroom:1-5", **detectors,
                          "commit": "aaa"},
                         {"poses": "ground truth", "path": "explore", "scenes": "miniroom:1-5", **detectors,
@@ -65,3 +66,5 @@ def test_the_headline_takes_the_active_path_rows_and_the_default_registration_wi
                                     "estimated (`fgr_icp`)"]
     assert list(table["commit"]) == ["aaa", "ccc", "ccc", "aaa"]
     assert table.loc[1, "oracle"] == 0.7 and table.loc[2, "oracle"] == 0.4 and pd.isna(table.loc[1, "bev"])
+    assert list(table.columns) == ["poses", "scenes", "oracle", "lift2d (degraded renderer masks)", "geometric", "bev",
+                                   "votenet", "ensemble", "commit"]
