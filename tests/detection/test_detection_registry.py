@@ -50,3 +50,11 @@ def test_the_ensemble_members_are_the_learned_detectors_of_the_map_points_alone(
 def test_only_a_detector_that_reads_no_configurable_masks_needs_the_renderers():
     assert detector_class("oracle").needs_renderer_masks
     assert not any(detector_class(name).needs_renderer_masks for name in ("lift2d", "geometric", "bev", "ensemble"))
+
+
+def test_the_detectors_experiment_sweeps_every_registered_detector_that_finds_objects():
+    """``+experiment=detectors`` lists its detectors by hand (Hydra's ``glob`` would hide the sweep's size from
+    its progress count), so the list is held to the registry here."""
+    doc = yaml.safe_load((config_dir() / "experiment" / "detectors.yaml").read_text())
+    swept = doc["hydra"]["sweeper"]["params"]["detector"].split(",")
+    assert swept == [name for name in DETECTORS if name != "none"]
