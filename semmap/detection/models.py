@@ -4,7 +4,10 @@ A card says where the model came from, so that one command remakes it: the sha25
 (the weights it was trained on from; null when it was trained from scratch, with ``parent_source`` the git
 object the parent is read from), the training data (random rooms: layout version and settings, seed ranges),
 the seeds, the command (repository-relative paths only), the held-out metrics with the commit they were
-measured at, and the class prior it was fitted under (``semmap.detection.priors`` reads it from here). The
+measured at, and the class prior it was fitted under (``semmap.detection.priors`` reads it from here). A card
+whose command the current code can no longer reproduce it with (its training data is of a layout version the
+random rooms no longer give) says so in ``reproduce``: the command at its commit, the path it wrote the file
+to there, and why (``REPRODUCE_FIELDS``). The
 training scripts write a card beside every file they make (``write_card``); ``tests/detection/
 test_detection_models.py`` checks every bundled card against its file.
 
@@ -26,6 +29,10 @@ CARD = "card.json"
 #: The fields every card holds (null where a fact is not known; the card's ``notes`` say why).
 REQUIRED_FIELDS = ("name", "file", "sha256", "parent", "parent_source", "commit", "training_data", "seeds",
                    "command", "held_out", "class_prior")
+#: The fields of a card's ``reproduce``, for a model the current code no longer remakes: ``command`` is
+#: ``git checkout <commit> && <the card's command>``, ``writes`` the repository path the file was written to at
+#: that commit, ``why`` what changed since.
+REPRODUCE_FIELDS = ("command", "writes", "why")
 #: The bundled models, one folder each under ``semmap/data/models``.
 BUNDLED = ("bev", "geometric", "votenet", "ensemble", "lift2d_calibration")
 
