@@ -20,10 +20,9 @@ most ``mapping.point_budget`` of them, world frame, z up) and runs five steps:
    random rooms are (OMQ ignores yaw).
 4. **Flips** (``BevModel.flips``, stored with the weights; off in the bundled ones): the network also sees the
    grid mirrored in x, in y and in both, and its four outputs, mirrored back, are averaged (test-time
-   augmentation). On the 20 validation rooms it raised OMQ from 0.440 to 0.455 (0.420 to 0.442 for the
-   version 2 network), but on the twins by 0.008 / 0.001 only, and it took bev past the 2 s budget on the
-   largest drifted maps (fgr_icp's houses: 2.0-2.7 s, two jobs at a time), so the bundled weights run one
-   pass. The calibration is fitted on what ``predict`` gives, so it is refitted whenever this changes
+   augmentation). It raised OMQ on the validation rooms but barely on the twins, and it took bev past the
+   2 s budget on the largest drifted maps (reports/training.md, "Other choices"), so the bundled weights run
+   one pass. The calibration is fitted on what ``predict`` gives, so it is refitted whenever this changes
    (``train_detector.py --recalibrate [--no-flips]``).
 5. **Decoding** (``decode``): peaks of the class-agnostic heatmap (the maximum over classes) that are the
    maximum of their 3x3 neighbourhood and score at least the stored threshold, at most ``TOP_K``, then
