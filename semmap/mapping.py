@@ -9,16 +9,16 @@ Why this structure: a frame's points are first reduced to the frame's own unique
 packed int64 keys, one key per run of equal keys along an image row), so everything after touches each
 voxel once per frame and costs what the frame costs, whatever the map's size. Those keys are looked up in,
 and new ones added to, a vectorised open-addressing hash table (``VoxelIndex``: numpy arrays, linear
-probing, one numpy pass per probe round, never a Python loop over points) that maps a voxel to its slot in the per-voxel sums. Open3D's CPU ``o3d.core.HashMap`` was
-measured first on the same key sequences (miniroom:1, 640x480, about 34,000 unique voxels a frame): 18 ms a
-frame single-threaded and 40 ms when the 2 cores are shared, against 6.5 and 8.6 ms for the numpy table, and
-it degrades badly on packed int64 keys (3 s for 300,000 look-ups); a sorted key array would need O(map)
-merges to insert. Slots are handed out in key order of each frame's new voxels, so the map's point order (and
-every random subset of it) is deterministic.
+probing, one numpy pass per probe round, never a Python loop over points) that maps a voxel to its slot in the
+per-voxel sums. Open3D's CPU ``o3d.core.HashMap`` was timed first on the same key sequences (miniroom:1,
+640x480): it was slower than the numpy table both single-threaded and with the cores shared, and it degrades
+badly on packed int64 keys; a sorted key array would need O(map) merges to insert. Slots are handed out in
+key order of each frame's new voxels, so the map's point order (and every random subset of it) is
+deterministic.
 
 With ``tsdf=True`` the frames are also integrated into an Open3D ``VoxelBlockGrid`` TSDF (with colour), for
-a triangle mesh of the scene. The tensor grid integrates a 640x480 frame in 10-65 ms on the 2-core machine
-(idle to shared); the legacy ``ScalableTSDFVolume`` took about 1.5 s for a 160x120 frame there.
+a triangle mesh of the scene. The tensor grid integrates a frame far faster than the legacy
+``ScalableTSDFVolume`` did.
 """
 
 from __future__ import annotations
@@ -60,12 +60,12 @@ class MappingConfig:
     #: Pixels with depth beyond this (metres) are not fused: far depth is the noisiest.
     max_depth: float = 5.0
     #: Fuse every stride-th pixel row and column. 2 (the default) is 4x less work and keeps the pixel spacing below
-    #: 2 cm out to 5 m at 640x480 (525 px focal): on miniroom:1 without noise it keeps 97.5 % of stride 1's voxels,
-    #: at 92 frames/s against 24 for stride 1 (``experiments/bench_mapping.py``, one thread, idle 2-core machine).
+    #: 2 cm out to 5 m at 640x480 (525 px focal): on miniroom:1 it keeps nearly all of stride 1's voxels at several
+    #: times its frame rate (``experiments/bench_mapping.py``; reports/mapping.md, "Time").
     stride: int = 2
     #: Most points ``budgeted_points`` hands to a detector (the student report used 500,000).
     point_budget: int = 500_000
-    #: Also integrate a TSDF grid, for ``mesh()`` and mesh export (10-65 ms more per 640x480 frame).
+    #: Also integrate a TSDF grid, for ``mesh()`` and mesh export (at a cost in time per frame).
     tsdf: bool = False
     #: TSDF voxel side, metres.
     tsdf_voxel_size: float = 0.02
@@ -75,10 +75,10 @@ class MappingConfig:
     min_observations: int = 1
     #: Every this many frames, voxels hit in a single frame at least this many frames ago are deleted: depth
     #: noise keeps scattering points into voxels no other frame confirms, so without it the map grows with
-    #: the frame count even once the scene is seen (twin miniroom:1 driven for 1,000 frames with fresh noise:
-    #: +14 % voxels after the first 300-frame pass, +7.9 % with 50; ``experiments/bench_mapping.py``). 0 (the
-    #: default) keeps every voxel: the learned detectors were trained on maps that keep them, and pruned maps
-    #: cost bev 0.013-0.017 OMQ on the twins.
+    #: the frame count even once the scene is seen; pruning slows that growth (``experiments/bench_mapping.py``;
+    #: reports/mapping.md, "Memory"). 0 (the default) keeps every voxel: the learned detectors were trained on
+    #: maps that keep them, and pruned maps lower bev's OMQ on the twins (reports/mapping.md, "Effect on the
+    #: detectors").
     prune_after: int = 0
 
     def __post_init__(self) -> None:
