@@ -1,8 +1,8 @@
 """Set operations on integer key arrays that numpy does slowly for semmap's sizes.
 
 numpy 2.4's ``np.unique`` of a plain array goes through a hash table and then sorts what it found: on the
-int64 voxel keys that the detectors handle (a few thousand per segment), 6 times slower than one sort and a
-comparison of neighbours (``python experiments/bench_detection.py``'s per-frame work is mostly this).
+int64 voxel keys that the detectors handle (a few thousand per segment), several times slower than one sort
+and a comparison of neighbours (``python experiments/bench_detection.py``'s per-frame work is mostly this).
 """
 
 from __future__ import annotations

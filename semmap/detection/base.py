@@ -291,9 +291,8 @@ def floor_height(z: np.ndarray) -> float | None:
     layer of heights within ``FLOOR_SEARCH`` of the lowest points, refined to the median height around it;
     None when no layer holds ``FLOOR_MIN_SHARE`` of the points (no floor in view).
 
-    A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): it cost
-    30-95 ms on the twins' maps of 1-2 million points against 150-180 ms for the plane fit, and a
-    detector's whole inference has 2 s.
+    A height histogram rather than a RANSAC plane fit (``geometric.find_structure`` does that): on the twins'
+    maps it took a fraction of the plane fit's time, and a detector's whole inference has 2 s.
     """
     z = np.asarray(z, float).ravel()
     if len(z) < 100:

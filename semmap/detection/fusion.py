@@ -46,7 +46,7 @@ def labelled_instances(ids: np.ndarray, classes: np.ndarray) -> tuple[np.ndarray
         return labelled, labelled
     rank = np.full(int(ids.max()) + 1, -1, np.int32)   # each id's row among ``labelled``
     rank[labelled] = np.arange(len(labelled))
-    pixel_rank = rank.take(ids)   # ``take``: a third of the time of indexing by a 2-D array
+    pixel_rank = rank.take(ids)   # ``take``: faster than indexing by a 2-D array
     inside = pixel_rank >= 0
     base = int(classes.max()) + 1
     counts = np.bincount(pixel_rank[inside] * base + classes[inside], minlength=len(labelled) * base)

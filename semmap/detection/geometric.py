@@ -24,9 +24,9 @@ of them, world frame, z up):
    Large planes that are neither (table tops, cabinet fronts) are kept: they belong to objects and supports.
 2. **Clustering** (``cluster_points``): 26-connected components of the remaining points on a
    ``CLUSTER_VOXEL`` occupancy grid (scipy ``ndimage.label``). Points closer than one cell always join, points
-   more than two cell diagonals apart never join directly. On a random room (840k map points, 78k left after
-   structure removal) this took 0.24 s against 0.83 s for Open3D's ``cluster_dbscan`` (eps = one cell diagonal)
-   on the shared 2-core machine (``experiments/train_geometric.py --bench``). Clusters under
+   more than two cell diagonals apart never join directly. On a random room this was several times faster
+   than Open3D's ``cluster_dbscan`` with eps one cell diagonal (``experiments/train_geometric.py --bench``
+   times both). Clusters under
    ``config.min_points`` map points are dropped.
    **Support cuts** (``support_cut``, ``split_cluster``): a small object standing on a table or counter touches
    it and joins its cluster. A cluster that narrows sharply upwards (the xy footprint of the layers above a

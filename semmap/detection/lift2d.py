@@ -123,8 +123,8 @@ def erode(mask: np.ndarray, pixels: int) -> np.ndarray:
     default structure, ``iterations=abs(pixels)`` and ``border_value=0`` (a test compares them).
 
     Written out as four shifted ANDs (ORs) per step because scipy's loop over a general structuring element
-    took 30 us on a 40x30 crop, 0.22 ms on 120x100 and 2.2 ms on 300x400, against 14, 36 and 80 us here: it
-    was the largest per-frame cost of the renderer's mask provider.
+    was slower on every crop size timed, and by far on large crops: it was the largest per-frame cost of the
+    renderer's mask provider.
     """
     for _ in range(abs(pixels)):
         out = mask.copy()

@@ -5,8 +5,8 @@ Map-only, like ``geometric`` and ``bev``: ``detect(world)`` reads ``WorldMap.bud
 
 1. **Input** (``object_points``, ``prepare``): the room's structure goes first, as ``geometric`` removes it
    (``geometric.find_structure``: RANSAC planes judged floor, ceiling or wall; it also gives the floor
-   height). On a random room that leaves 10-20% of the map's points, of which a third to a half lie on
-   objects, against 5% of all points; drawn from the whole map, a cup got a handful of the network's points
+   height). On a random room that leaves a small share of the map's points, a far larger part of which lie
+   on objects than of all the points; drawn from the whole map, a cup got a handful of the network's points
    and no seed. Points less than ``MIN_HEIGHT`` or more than ``MAX_HEIGHT`` above the floor are left out as
    well (for maps whose structure was not found), and ``N_POINTS`` of the rest are drawn at random (with
    replacement when there are fewer). Coordinates are relative to the map: xy minus the points' median, z
@@ -19,7 +19,7 @@ Map-only, like ``geometric`` and ``bev``: ``detect(world)`` reads ``WorldMap.bud
 3. **Voting and proposals**: each seed votes for its object's centre (an xyz offset and a feature residual,
    ``VoteNet.vote``); ``N_PROPOSALS`` votes are picked by farthest point sampling (VoteNet's ``vote_fps``;
    training picks them at random, VoteNet's ``random``, which puts several proposals on each object and gave
-   the heads about four times more positives per room) and a set abstraction over the votes within
+   the heads several times more positives per room) and a set abstraction over the votes within
    ``PROPOSAL_RADIUS`` aggregates each cluster; the heads give per proposal an objectness
    logit, a centre residual from the cluster's vote centre, the log extent per axis (axis-aligned, no heading:
    the twins' and random rooms' ground truths are axis-aligned and OMQ ignores yaw; relative to
@@ -32,9 +32,9 @@ Map-only, like ``geometric`` and ``bev``: ``detect(world)`` reads ``WorldMap.bud
    better there than the fitted one). Either goes to ``finalise``.
 
 Sampling and neighbour search (``farthest_point_sample``, ``ball_query``) compute indices only, so they run
-on numpy arrays outside autograd: a farthest-point step over 20k points costs about 30 us in numpy against
-100 us as torch operations on this CPU, and the ball query looks only at the points in the xy tile around
-each group of centres instead of all of them. Everything with weights is torch. VoteNet's CUDA kernels are
+on numpy arrays outside autograd: a farthest-point step costs less in numpy than as torch operations on
+the CPU, and the ball query looks only at the points in the xy tile around each group of centres instead
+of all of them. Everything with weights is torch. VoteNet's CUDA kernels are
 not needed.
 
 The weights (the bundled model ``votenet``, ``semmap/data/models/votenet/``: a ``torch.save`` of the float16
