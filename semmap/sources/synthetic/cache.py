@@ -29,8 +29,8 @@ import numpy as np
 from semmap.types import Frame, Intrinsics
 
 log = logging.getLogger(__name__)
-#: Deflate level of the cached frames: level 1 writes a 640x480 frame in a third of the time level 6 takes
-#: (numpy's ``savez_compressed``) for a few per cent more bytes.
+#: Deflate level of the cached frames: level 1 writes a 640x480 frame much faster than level 6 (numpy's
+#: ``savez_compressed``) for slightly more bytes.
 COMPRESS_LEVEL = 1
 #: The files whose code decides a rendered frame: every module of this package.
 _PACKAGE = Path(__file__).resolve().parent

@@ -79,8 +79,8 @@ class PathConfig:
     #: Smooth path: distance between frames, metres.
     spacing: float = 0.05
     #: Explore path: what the explorer counts as seen: floor within this range (metres; at 4 m the Kinect's
-    #: depth noise is 2.6 cm; of house:4's objects that the active path misses although they fill a
-    #: segment, none is seen from nearer than 5.7 m) and horizontal field of view (degrees; the Kinect's
+    #: depth noise is 2.6 cm; house:4's objects that the active path misses although they fill a segment
+    #: are seen only from well beyond this range) and horizontal field of view (degrees; the Kinect's
     #: 640 px at 525 px focal see 62) with no obstacle taller than the camera between; an action is worth
     #: taking while it brings at least ``explore_min_gain_m2`` of unseen floor into view per frame.
     view_range: float = 4.0
