@@ -1,7 +1,7 @@
 """Benchmark: every detector's inference time per map, side by side on the same frames and the same map.
 
 ``python experiments/bench_detection.py`` (``make bench`` runs the defaults: twin house:5 on the two-pass
-explore path, 1,000 frames, the largest map the twins give; about 4 minutes, nearly all of it rendering and
+explore path, 1,000 frames, the largest map the twins give; nearly all of its time goes to rendering and
 fusing). Each frame is read once as ``semmap run`` reads it (``semmap.pipeline.open_scene``: rendered or from
 the frame cache; not timed), fused into the world map with its ground-truth pose (not timed) and handed to
 every per-frame detector in turn (``oracle``, ``lift2d``: their ``observe`` is timed frame by frame, so load

@@ -1,16 +1,17 @@
 """Benchmark: fusion speed and bounded memory of the world map (``semmap.mapping``), twin miniroom:1.
 
-Run with ``python experiments/bench_mapping.py`` (about 6 minutes on 2 cores; ``--frames``/``--total`` for a
-shorter run). It renders at 640x480 with the sensor noise on (rendering is not timed), fuses the frames with
-their ground-truth poses and prints side by side:
+Run with ``python experiments/bench_mapping.py`` (``--frames``/``--total`` for a shorter run). It renders at
+640x480 with the sensor noise on (rendering is not timed), fuses the frames with their ground-truth poses and
+prints side by side:
 
 1. fusion speed (``WorldMap.integrate``) at stride 1 and 2, keeping every voxel (``prune_after=0``, the default)
    and pruning unconfirmed ones (``PRUNE_AFTER``): mean time per frame over the active path's frames;
 2. map memory (``nbytes``: what the map allocates; ``n_voxels``: what it holds) after 100 frames, after one pass
    over the path and after ``--total`` frames, on the active path (``--frames`` long) and on the explore path
-   (one coverage pass, which stops once the floor is seen: 170 frames on miniroom:1). Beyond one pass the robot drives the same
-   path again, each frame rendered anew with its own sensor noise (a patrol, not a copy of the first pass:
-   fresh noise puts points into voxels the first pass missed). Ratios to 100 frames (the issue's target
+   (one coverage pass, which stops once the floor is seen; its length on miniroom:1: reports/mapping.md,
+   "Memory"). Beyond one pass the robot drives the same path again, each frame rendered anew with its own
+   sensor noise (a patrol, not a copy of the first pass: fresh noise puts points into voxels the first pass
+   missed). Ratios to 100 frames (the issue's target
    <= 1.5) and to one pass: the second is the bound on memory once the scene is seen; the first also counts
    the parts of the room first seen after frame 100. ``nbytes`` is what the arrays allocate: they double when
    full and are not shrunk, so it moves in steps of 2 and keeps the high-water mark; ``n_voxels`` is exact;

@@ -10,7 +10,7 @@ re-running skips finished jobs and failed jobs are marked:
 
 - ``frames/SCENE/``: each scene rendered once into a sequence folder (``semmap scene render``, the same
   path, sensor and seed as ``semmap run``; depth stored in millimetres), which the ``gt/`` and
-  ``fgr_icp_replayed/`` jobs read instead of rendering 300 frames again (reading is about 10x faster);
+  ``fgr_icp_replayed/`` jobs read instead of rendering 300 frames again (reading is much faster);
 - ``gt/``: every scene x every detector with ground-truth poses;
 - ``REGISTRATION/SCENE/``: for each estimating registration (``--registrations``; ``online``, the default, and
   any other), each scene registered once (oracle detector);

@@ -8,8 +8,8 @@
 Every rung x scene is one job of one Hydra sweep into --out (default outputs/table1): re-running resumes,
 skipping finished jobs; a failed job is marked in the table instead of stopping the rest. The table is
 printed as Markdown and written to OUT/table1.csv and OUT/table1.md. The two report-pipeline rungs use the
-report's unguarded FGR against the whole map, which slows as the map grows (about 13 minutes per 300-frame
-scene on 2 cores): the whole ladder takes one to two hours.
+report's unguarded FGR against the whole map, which slows as the map grows (its speed: reports/table1.md,
+"Mean over miniroom:1-5"), so the whole ladder is a long run.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ averaged over the grid's four flips; ``--recalibrate`` trains nothing: it redoes
 and evaluation for the weights at ``--out`` and appends to their note; ``--init`` starts the network from
 other weights, a file or a git object ``REV:PATH`` (a longer schedule in two runs; the card names that parent).
 
-    python experiments/train_detector.py                          # the bundled weights (about 1 h)
+    python experiments/train_detector.py                          # the bundled weights (a long CPU run)
     python experiments/train_detector.py --epochs 2 --out /tmp/bev.pt    # a smoke run
     python experiments/train_detector.py --recalibrate [--flips]  # calibration and threshold again
 """

@@ -12,7 +12,7 @@ fused with ground-truth poses and scored for reference only, and the weights and
 to ``--out`` (default: the bundled model, ``semmap/data/models/votenet/``), the note (``.md``) and the
 training log to ``--run-dir`` (``outputs/training/``).
 
-    python experiments/train_votenet.py                                   # the bundled weights (about 45 min)
+    python experiments/train_votenet.py                                   # the bundled weights (a long CPU run)
     python experiments/train_votenet.py --recalibrate                     # calibration and threshold only
     python experiments/train_votenet.py --epochs 2 --out /tmp/votenet.pt --twins ""   # a smoke run
 """
