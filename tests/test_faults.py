@@ -94,7 +94,7 @@ def test_a_killed_worker_costs_only_its_job_the_queued_jobs_still_run_and_a_reru
         text = logs[0].read_text() if logs else ""
         if (match := re.search(r"runs in process (\d+)", text)) and "frames at" not in text:
             long_log = logs[0]
-            os.kill(int(match.group(1)), signal.SIGKILL)  # mid-run: the 60-frame job takes about 20 s
+            os.kill(int(match.group(1)), signal.SIGKILL)  # mid-run: the 60-frame job has not logged its summary yet
             break
         time.sleep(0.2)
     assert long_log is not None, "the long job never started"

@@ -360,6 +360,6 @@ def test_lift2d_on_the_real_tum_cabinet_boxes_it_from_its_yolo_detections():
     result = detector.detect(WorldMap())
     centroid, extent, _ = load_cabinet_cuboid()
     _, iou = box_overlaps(centroid[None], extent[None], result.centroids, result.extents)
-    assert len(result) >= 1 and iou.max() > 0.15  # 0.27 measured with every frame
+    assert len(result) >= 1 and iou.max() > 0.15  # loose: with every frame the best IoU is well above it
     classes = result.label_probs[:, :len(OBJECT_CLASSES)]
     assert np.allclose(classes.max(1), classes.min(1)) and np.all(classes.sum(1) < 1)  # "an object, class unknown"

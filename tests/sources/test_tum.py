@@ -109,8 +109,8 @@ def test_cabinet_has_58_frames_of_640x480_with_fr3_intrinsics_and_rigid_poses(ca
 
 def test_frames_0_and_1_overlap_with_poses_as_camera_to_world(cabinet):
     f0, f1 = cabinet.frame(0), cabinet.frame(1)
-    as_given = median_nn(f0, f1, f0.pose_gt, f1.pose_gt)  # measured 3.2 cm: frame 0's pose is the worst fit
-    inverted = median_nn(f0, f1, np.linalg.inv(f0.pose_gt), np.linalg.inv(f1.pose_gt))  # measured 14 cm
+    as_given = median_nn(f0, f1, f0.pose_gt, f1.pose_gt)  # frame 0's pose is the worst fit
+    inverted = median_nn(f0, f1, np.linalg.inv(f0.pose_gt), np.linalg.inv(f1.pose_gt))
     assert as_given < 0.04
     assert inverted > 0.10 and inverted > 3 * as_given
 
@@ -118,9 +118,9 @@ def test_frames_0_and_1_overlap_with_poses_as_camera_to_world(cabinet):
 @pytest.mark.parametrize("a, b", [(3, 6), (30, 33), (45, 48)])
 def test_frames_three_apart_align_only_with_their_poses(cabinet, a, b):
     fa, fb = cabinet.frame(a), cabinet.frame(b)
-    as_given = median_nn(fa, fb, fa.pose_gt, fb.pose_gt)  # measured 0.5-0.9 cm
-    no_motion = median_nn(fa, fb, np.eye(4), np.eye(4))  # measured 3.6-5.3 cm
-    inverted = median_nn(fa, fb, np.linalg.inv(fa.pose_gt), np.linalg.inv(fb.pose_gt))  # measured 21-41 cm
+    as_given = median_nn(fa, fb, fa.pose_gt, fb.pose_gt)
+    no_motion = median_nn(fa, fb, np.eye(4), np.eye(4))
+    inverted = median_nn(fa, fb, np.linalg.inv(fa.pose_gt), np.linalg.inv(fb.pose_gt))
     assert as_given < 0.015
     assert no_motion > 2 * as_given and no_motion > 0.025
     assert inverted > 0.15
@@ -138,7 +138,7 @@ def test_cabinet_cuboid_stands_on_the_floor_and_wraps_the_cabinet_points(cabinet
         near = np.all(local <= extent / 2 + 0.3, axis=1)
         on_box = np.all(local <= extent / 2 + 0.03, axis=1)
         deep_inside = np.all(local <= extent / 2 - 0.05, axis=1)
-        assert on_box.sum() > 0.4 * near.sum()  # measured 0.57 and 0.58
+        assert on_box.sum() > 0.4 * near.sum()  # most points near the box lie on its faces
         assert deep_inside.sum() < 0.01 * near.sum()  # a solid cabinet: the camera sees only its surface
 
 
@@ -257,7 +257,8 @@ def test_folder_without_tum_lists_is_an_input_error(tmp_path):
 @pytest.mark.slow
 def test_snapping_the_kinects_floor_removes_the_yaw_bias_of_point_to_plane_icp(cabinet):
     # each of 12 consecutive keyframe pairs registered from its true motion: with the floor as measured, ICP turns
-    # every step too far about the vertical (measured +0.42 degrees a step); snapped flat, it does not (-0.02)
+    # every step too far about the vertical; snapped flat, it does not (reports/tum_cabinet.md, "The floor of
+    # frame-to-frame registration")
     reg = o3d.pipelines.registration
     biases = {}
     for snap in (0, 1):
