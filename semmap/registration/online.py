@@ -8,9 +8,13 @@ other incremental variants. Each frame is preprocessed once (down-sampled, norma
 and that serves its tracking, the guard, its keyframe and its loop closures.
 
 While the frames arrive, keyframes (every ``keyframe_m`` / ``keyframe_deg`` of motion) form a pose graph, each
-joined to the previous one by the tracked motion. A new keyframe whose world position lies within
-``loop_radius_m`` of a keyframe at least ``loop_min_gap`` frames older is registered onto it by VGICP from their
-relative pose; a fit that passes
+joined to the previous one by the tracked motion. A new keyframe whose view constrains every motion
+(``loop_min_conditioning``) looks for loops: keyframes at least ``loop_min_gap`` frames older whose world
+position lies within ``loop_radius_m`` of it, widened by the drift the estimate may have gathered between the two
+since a loop last closed (``loop_drift_per_m`` times that path). Each candidate is registered onto the old
+keyframe by VGICP from their relative pose: narrowly (the old keyframe alone, the finest leaf) while the drift
+bound is within ``loop_max_correction_m``, widely beyond it (the old keyframe's submap of its neighbours, coarse
+to fine over ``loop_leaves``, so an estimate that is decimetres off is pulled in). A fit that passes
 ``loop_min_fitness``, the guard's RMSE and the correction bounds becomes an uncertain loop edge. A loop that
 corrects more than ``loop_optimise_m`` / ``loop_optimise_deg`` has the graph (Open3D's pose graph,
 Levenberg-Marquardt with a line process) optimised at once; the rest wait for ``finish()``.
@@ -24,7 +28,7 @@ counts it twice and bends the graph along its systematic drift.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
@@ -54,21 +58,25 @@ class _Observation:
 
     cloud: small_gicp.PointCloud
     tree: small_gicp.KdTree
-    #: Its Gaussian voxel map, built the first time a loop is verified against it (``Online._voxel_map``).
-    voxel_map: small_gicp.GaussianVoxelMap | None = None
 
     @property
     def size(self) -> int:
         return self.cloud.size()
 
 
-@dataclass
+@dataclass(eq=False)
 class _Keyframe:
     frame: int
     #: Where tracking put it (the tracker's own frame, never changed) and where the pose graph puts it (world).
     tracked: np.ndarray
     pose: np.ndarray
     observation: _Observation
+    #: The path the camera had driven when it was taken (metres, from the tracked poses).
+    travelled: float = 0.0
+    #: Its loop-check voxel maps, built the first time a loop is verified against it (``Online._loop_maps``):
+    #: under ``True`` the wide check's submap (one map per ``loop_leaves`` leaf), under ``False`` the narrow
+    #: check's map of its own observation (the finest leaf).
+    loop_maps: dict[bool, list[small_gicp.GaussianVoxelMap]] = field(default_factory=dict)
 
 
 def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float) -> float:
@@ -114,6 +122,14 @@ def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
     return jacobian.T @ jacobian / sigma ** 2
 
 
+def conditioning(observation: _Observation) -> float:
+    """How well a view constrains its weakest motion: the smallest eigenvalue of its point-to-plane information
+    over the largest (a rotation counted as the motion of a point 1 m away); near 0 for a view that leaves a
+    slide or a turn free."""
+    strength = np.linalg.eigvalsh(plane_information(observation.cloud, 1.0))
+    return float(strength[0] / strength[-1]) if strength[-1] > 0 else 0.0
+
+
 class Online(Registrar):
     """VGICP tracking against a persistent voxel model, with a keyframe pose graph closed online."""
 
@@ -133,7 +149,8 @@ class Online(Registrar):
         self._anchor: list[tuple[int, np.ndarray]] = []
         self._graph = reg.PoseGraph()
         self._pending = False   # loop edges added since the graph was last optimised
-        self._mapped: list[_Observation] = []   # the observations whose voxel maps are kept, oldest first
+        self._mapped: list[_Keyframe] = []   # the keyframes whose loop maps are kept, least recently used first
+        self._loop_travelled = 0.0   # the path driven when the last loop closed
         self.loop_closures = 0
         self.corrections = 0
 
@@ -211,7 +228,9 @@ class Online(Registrar):
 
     def _add_keyframe(self, index: int, pose: np.ndarray, observation: _Observation) -> None:
         world = pose.copy() if not self._keyframes else self._to_world(len(self._keyframes) - 1, pose)
-        keyframe = _Keyframe(index, pose.copy(), world, observation)
+        travelled = 0.0 if not self._keyframes else self._keyframes[-1].travelled + pose_difference(
+            self._keyframes[-1].tracked, pose)[0]
+        keyframe = _Keyframe(index, pose.copy(), world, observation, travelled)
         self._graph.nodes.append(reg.PoseGraphNode(world))
         self._keyframes.append(keyframe)
         k = len(self._keyframes) - 1
@@ -230,16 +249,19 @@ class Online(Registrar):
         """
         online = self.online
         new = self._keyframes[k]
+        if online.loop_min_conditioning > 0 and conditioning(new.observation) < online.loop_min_conditioning:
+            return False
         candidates = []
         for j, old in enumerate(self._keyframes[:k]):
             distance = float(np.linalg.norm(new.pose[:3, 3] - old.pose[:3, 3]))
-            if new.frame - old.frame >= online.loop_min_gap and distance <= online.loop_radius_m:
-                candidates.append((distance, j))
+            drift = online.loop_drift_per_m * (new.travelled - max(old.travelled, self._loop_travelled))
+            if new.frame - old.frame >= online.loop_min_gap and distance <= online.loop_radius_m + drift:
+                candidates.append((distance, j, drift))
         optimise = False
-        for _, j in sorted(candidates)[:online.loop_candidates]:
+        for _, j, drift in sorted(candidates)[:online.loop_candidates]:
             old = self._keyframes[j]
             estimate = np.linalg.inv(old.pose) @ new.pose
-            verified = self._verify_loop(old.observation, new.observation, estimate)
+            verified = self._verify_loop(j, new.observation, estimate, drift)
             if verified is None:
                 continue
             transformation, fitness, rmse = verified
@@ -247,6 +269,7 @@ class Online(Registrar):
             information = self._edge_information(new.observation, old.observation, transformation)
             self._graph.edges.append(reg.PoseGraphEdge(k, j, transformation, information, uncertain=True))
             self.loop_closures += 1
+            self._loop_travelled = new.travelled
             self._pending = True
             optimise |= moved_m > online.loop_optimise_m or moved_deg > online.loop_optimise_deg
             log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), fitness %.2f, correction %.3f m "
@@ -257,37 +280,57 @@ class Online(Registrar):
         return edge_information(source, target, transformation,
                                 self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
 
-    def _verify_loop(self, target: _Observation, source: _Observation,
-                     estimate: np.ndarray) -> tuple[np.ndarray, float, float] | None:
-        """GICP of ``source`` onto ``target`` from their estimated relative pose; the fit, its fitness and inlier
-        RMSE if it passes ``loop_min_fitness``, the guard's ``max_rmse`` and the correction bounds, else None."""
+    def _verify_loop(self, j: int, source: _Observation, estimate: np.ndarray,
+                     drift: float) -> tuple[np.ndarray, float, float] | None:
+        """VGICP of ``source`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness and
+        inlier RMSE (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
+        ``max_rmse`` and the correction bounds, else None.
+
+        Where the drift gathered since the two were last tied (``drift``) may exceed ``loop_max_correction_m``,
+        the check is wide: coarse to fine over ``loop_leaves`` against keyframe ``j``'s submap, the correction
+        bounded by ``loop_max_correction_m`` plus ``drift``. Otherwise it is narrow: the finest leaf against
+        keyframe ``j`` alone, within ``loop_max_correction_m``.
+        """
         online, voxel = self.online, self.config.clouds.voxel_size
-        leaf = self.online.model_leaves[-1] * voxel
-        result = small_gicp.align(self._voxel_map(target), source.cloud, estimate,
-                                  max_correspondence_distance=self.config.clouds.distance_voxels * leaf,
-                                  max_iterations=LOOP_ITERATIONS)
-        transformation = np.asarray(result.T_target_source)
+        wide = drift > online.loop_max_correction_m
+        leaves = online.loop_leaves if wide else online.loop_leaves[-1:]
+        transformation, result = estimate, None
+        for model, leaf in zip(self._loop_maps(j, wide), leaves):
+            result = small_gicp.align(model, source.cloud, transformation,
+                                      max_correspondence_distance=self.config.clouds.distance_voxels * leaf * voxel,
+                                      max_iterations=LOOP_ITERATIONS)
+            transformation = np.asarray(result.T_target_source)
         fitness = result.num_inliers / max(source.size, 1)
         moved_m, moved_deg = pose_difference(estimate, transformation)
-        if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m
+        if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m + (drift if wide else 0.0)
                 or moved_deg > online.loop_max_correction_deg):
             return None
-        rmse = inlier_rmse(source, target, transformation, self.config.clouds.distance_voxels * voxel)
+        rmse = inlier_rmse(source, self._keyframes[j].observation, transformation,
+                           self.config.clouds.distance_voxels * voxel)
         return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
 
-    def _voxel_map(self, observation: _Observation) -> small_gicp.GaussianVoxelMap:
-        """The observation's own Gaussian voxel map at the tracking model's finest leaf, built once; the maps of at
-        most ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
-        if observation.voxel_map is None:
-            leaf = self.online.model_leaves[-1] * self.config.clouds.voxel_size
-            observation.voxel_map = small_gicp.GaussianVoxelMap(leaf)
-            observation.voxel_map.insert(observation.cloud)
-        if observation in self._mapped:
-            self._mapped.remove(observation)
-        self._mapped.append(observation)
+    def _loop_maps(self, j: int, wide: bool) -> list[small_gicp.GaussianVoxelMap]:
+        """Keyframe ``j``'s loop-check voxel maps in its own frame. Wide: its submap, one map per ``loop_leaves``
+        leaf, of its observation and those of the ``loop_submap_keyframes`` keyframes on either side placed by
+        the graph's poses. Narrow: its own observation at the finest leaf. Built once; the maps of at most
+        ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
+        keyframe = self._keyframes[j]
+        if wide not in keyframe.loop_maps:
+            leaves = self.online.loop_leaves if wide else self.online.loop_leaves[-1:]
+            reach = self.online.loop_submap_keyframes if wide else 0
+            maps = [small_gicp.GaussianVoxelMap(leaf * self.config.clouds.voxel_size) for leaf in leaves]
+            to_keyframe = np.linalg.inv(keyframe.pose)
+            for other in self._keyframes[max(j - reach, 0):j + reach + 1]:
+                placed = np.eye(4) if other is keyframe else to_keyframe @ other.pose
+                for model in maps:
+                    model.insert(other.observation.cloud, placed)
+            keyframe.loop_maps[wide] = maps
+        if keyframe in self._mapped:
+            self._mapped.remove(keyframe)
+        self._mapped.append(keyframe)
         while len(self._mapped) > LOOP_MAPS:
-            self._mapped.pop(0).voxel_map = None
-        return observation.voxel_map
+            self._mapped.pop(0).loop_maps.clear()
+        return keyframe.loop_maps[wide]
 
     def _optimise(self) -> None:
         """Optimise the keyframe graph: every keyframe's world pose moves, the tracker's frame does not."""
@@ -299,6 +342,8 @@ class Online(Registrar):
                                     reg.GlobalOptimizationConvergenceCriteria(), option)
         for keyframe, node in zip(self._keyframes, self._graph.nodes):
             keyframe.pose = np.asarray(node.pose).copy()
+        for keyframe in self._mapped:   # a submap was placed by the poses that just moved
+            keyframe.loop_maps.pop(True, None)
         self._pending = False
         self.corrections += 1
 

@@ -267,10 +267,27 @@ class OnlineConfig:
     keyframe_deg: float = 15.0
     #: Loop-closure candidates: keyframes at least this many frames older ...
     loop_min_gap: int = 30
-    #: ... whose estimated camera centres are within this (metres) ...
+    #: ... whose estimated camera centres are within this (metres, widened by the drift bound below) ...
     loop_radius_m: float = 1.0
     #: ... at most this many of them (the nearest) per new keyframe.
     loop_candidates: int = 3
+    #: The drift the estimate may gather per metre driven: the bound on how far two keyframes may be off against
+    #: each other is this times the path driven between them since a loop last closed. The bound widens
+    #: ``loop_radius_m``; where it exceeds ``loop_max_correction_m`` the candidate gets the wide check (the old
+    #: keyframe's submap, coarse to fine over ``loop_leaves``, the correction allowed to reach
+    #: ``loop_max_correction_m`` plus the bound), else the narrow one (the old keyframe alone, the finest leaf).
+    #: 0: every check is narrow.
+    loop_drift_per_m: float = 0.02
+    #: The wide check's submap: the old keyframe's observation and those of this many keyframes on either side of
+    #: it, placed by the graph's poses (more of the place than one view holds).
+    loop_submap_keyframes: int = 2
+    #: Leaf sizes of the wide check's coarse-to-fine registration, in voxel sizes; the narrow check uses the last
+    #: (which should be the tracking model's finest).
+    loop_leaves: list[float] = field(default_factory=lambda: [4.0, 1.5])
+    #: A new keyframe looks for loops only if its view constrains every motion: the weakest eigenvalue of its
+    #: point-to-plane information (a rotation counted as the motion of a point 1 m away) at least this fraction
+    #: of the strongest. A view of floor and one wall lets a loop fit slide along the wall with a perfect fitness.
+    loop_min_conditioning: float = 1e-4
     #: A loop candidate's GICP result becomes an edge only with at least this fitness (and the guard's RMSE,
     #: ``registration.guard.max_rmse``).
     loop_min_fitness: float = 0.8
@@ -292,6 +309,14 @@ class OnlineConfig:
                           ("loop_candidates", 0)):
             if getattr(self, name) < low:
                 raise ValueError(f"registration.online.{name} must be >= {low}, got {getattr(self, name)!r}")
+        if not self.loop_leaves or any(leaf <= 0 for leaf in self.loop_leaves):
+            raise ValueError(f"registration.online.loop_leaves must be positive voxel sizes, got {self.loop_leaves!r}")
+        if not 0 <= self.loop_min_conditioning < 1:
+            raise ValueError("registration.online.loop_min_conditioning must be in [0, 1), got "
+                             f"{self.loop_min_conditioning!r}")
+        if self.loop_drift_per_m < 0 or self.loop_submap_keyframes < 0:
+            raise ValueError("registration.online.loop_drift_per_m and registration.online.loop_submap_keyframes "
+                             f"must be >= 0, got {self.loop_drift_per_m!r} and {self.loop_submap_keyframes!r}")
         for name in ("keyframe_m", "keyframe_deg", "loop_radius_m", "loop_max_correction_m", "loop_max_correction_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.online.{name} must be > 0, got {getattr(self, name)!r}")

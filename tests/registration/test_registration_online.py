@@ -86,7 +86,8 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 
 
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
-                                          ("loop_optimise_m", -1.0)])
+                                          ("loop_optimise_m", -1.0), ("loop_leaves", []), ("loop_drift_per_m", -0.1),
+                                          ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0)])
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"registration.online.{field}"):
         dataclasses.replace(OnlineConfig(), **{field: value})
@@ -113,3 +114,62 @@ def test_edge_information_is_open3d_multiway_information():
     open3d = o3d.pipelines.registration.get_information_matrix_from_point_clouds(*clouds, 0.045, transformation)
     assert ours[3, 3] > 100   # the clouds do correspond
     np.testing.assert_allclose(ours, open3d, rtol=1e-9, atol=1e-6)
+
+
+def planes_observation(*normals):
+    """An observation of 2 m squares through the origin's neighbourhood, one per normal, 2 cm apart."""
+    import small_gicp
+
+    from semmap.registration.online import _Observation
+
+    u, v = np.meshgrid(np.arange(-1.0, 1.0, 0.02), np.arange(-1.0, 1.0, 0.02))
+    points = []
+    for normal in normals:
+        normal = np.asarray(normal, float)
+        a = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(normal, a)
+        points.append(u.reshape(-1, 1) * a + v.reshape(-1, 1) * b + normal + [0.0, 0.0, 2.0])
+    cloud = small_gicp.PointCloud(np.vstack(points))
+    tree = small_gicp.KdTree(cloud)
+    small_gicp.estimate_normals_covariances(cloud, tree, 10)
+    return _Observation(cloud, tree)
+
+
+def test_a_view_of_floor_and_one_wall_is_badly_conditioned_and_a_corner_is_not():
+    from semmap.registration.online import conditioning
+
+    corner = conditioning(planes_observation([0, 0, 1], [1, 0, 0], [0, 1, 0]))
+    floor_and_wall = conditioning(planes_observation([0, 0, 1], [1, 0, 0]))
+    assert floor_and_wall < 1e-4 < corner
+
+
+def test_a_badly_conditioned_keyframe_looks_for_no_loops(frames):
+    registrar, _ = run(frames, loop_min_gap=20, loop_min_conditioning=0.999)
+    assert registrar.loop_closures == 0
+
+
+def test_a_submap_pulls_in_a_loop_estimate_many_centimetres_off(frames):
+    """The coarse-to-fine check against a keyframe's submap closes a loop whose estimate is 12 cm and 3 degrees
+    off, which the fine check against the keyframe alone, within the fixed correction bound, refuses."""
+    from semmap.registration.base import pose_difference
+
+    wide, _ = run(frames, loop_min_gap=20, loop_leaves=[4.0, 1.5], loop_submap_keyframes=2)
+    narrow, _ = run(frames, loop_min_gap=20)
+    keyframes = wide._keyframes
+
+    def truth(a, b):
+        return np.linalg.inv(frames[keyframes[b].frame].pose_gt) @ frames[keyframes[a].frame].pose_gt
+
+    # the spin's return to its first view: the keyframe pair at least 20 frames apart that is closest in truth
+    pairs = [(a, b) for a in range(len(keyframes)) for b in range(a) if keyframes[a].frame - keyframes[b].frame >= 20]
+    a, b = min(pairs, key=lambda p: sum(pose_difference(np.eye(4), truth(*p))))
+    off = np.eye(4)
+    off[:3, :3] = np.array([[np.cos(0.05), -np.sin(0.05), 0.0], [np.sin(0.05), np.cos(0.05), 0.0], [0, 0, 1]])
+    off[:3, 3] = [0.08, 0.0, 0.09]
+    estimate = truth(a, b) @ off
+    verified = wide._verify_loop(b, keyframes[a].observation, estimate, drift=0.2)
+    assert verified is not None
+    moved_m, moved_deg = pose_difference(verified[0], truth(a, b))
+    assert moved_m < 0.01 and moved_deg < 0.5
+    assert narrow._verify_loop(b, narrow._keyframes[a].observation, estimate, drift=0.0) is None
