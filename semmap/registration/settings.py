@@ -295,8 +295,8 @@ class OnlineConfig:
     loop_max_correction_m: float = 0.1
     #: ... and this much (degrees).
     loop_max_correction_deg: float = 10.0
-    #: A loop that corrects more than this (metres) or ``loop_optimise_deg`` has the graph optimised and the models
-    #: rebuilt at once; smaller corrections are optimised in ``finish()``.
+    #: A loop that corrects more than this (metres) or ``loop_optimise_deg`` has the graph optimised at once;
+    #: smaller corrections are optimised in ``finish()``.
     loop_optimise_m: float = 0.03
     #: The same in degrees.
     loop_optimise_deg: float = 1.0
