@@ -42,13 +42,14 @@ _OUTPUT = re.compile(r"(<!-- output: (?P<file>[^ ]+?) -->\n)(?P<body>.*?)(<!-- e
 
 
 def checkout_commit(root: Path) -> str:
-    """The commit checked out at ``root`` (short hash), marked ``+changes`` when tracked files differ from it:
-    the provenance a measurement's table carries."""
+    """The commit checked out at ``root`` (short hash), marked ``+changes`` when tracked files outside
+    ``reports/`` differ from it: the provenance a measurement's table carries (results being written into
+    ``reports/`` do not change the code that measures)."""
     def git(*args: str) -> str:
         return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
 
-    return git("rev-parse", "--short", "HEAD") + ("+changes" if git("status", "--porcelain", "--untracked-files=no")
-                                                   else "")
+    changed = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!reports")
+    return git("rev-parse", "--short", "HEAD") + ("+changes" if changed else "")
 
 
 def render(text: str, folder: Path) -> str:

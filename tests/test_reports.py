@@ -68,3 +68,25 @@ def test_the_headline_takes_the_active_path_rows_and_the_default_registration_wi
     assert table.loc[1, "oracle"] == 0.7 and table.loc[2, "oracle"] == 0.4 and pd.isna(table.loc[1, "bev"])
     assert list(table.columns) == ["poses", "scenes", "oracle", "lift2d (degraded renderer masks)", "geometric", "bev",
                                    "votenet", "ensemble", "commit"]
+
+
+def test_a_measurement_names_its_commit_and_marks_code_changes_but_not_results(tmp_path):
+    import subprocess
+
+    from semmap.reports import checkout_commit
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "code.py").write_text("a = 1\n")
+    (tmp_path / "reports" / "table.csv").write_text("x\n1\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "first")
+    clean = checkout_commit(tmp_path)
+    assert "+" not in clean and len(clean) >= 7
+    (tmp_path / "reports" / "table.csv").write_text("x\n2\n")
+    assert checkout_commit(tmp_path) == clean
+    (tmp_path / "code.py").write_text("a = 2\n")
+    assert checkout_commit(tmp_path) == clean + "+changes"
