@@ -69,11 +69,16 @@ REGISTRY = DetectorRegistry({
 DETECTORS = tuple(REGISTRY)
 
 
+def check_detector_name(name: str) -> None:
+    """An ``InputError`` listing the known detectors unless ``name`` is one; imports nothing."""
+    if name not in REGISTRY:
+        raise InputError(f"unknown detector {name!r}; known: {', '.join(DETECTORS)}", field="detector.name")
+
+
 def detector_class(name: str) -> type[Detector]:
     """The class of detector ``name`` (its module imported); an unknown name is an ``InputError`` listing the
     known ones."""
-    if name not in REGISTRY:
-        raise InputError(f"unknown detector {name!r}; known: {', '.join(DETECTORS)}", field="detector.name")
+    check_detector_name(name)
     return REGISTRY[name]
 
 
@@ -88,8 +93,7 @@ class DetectorConfig(DetectorSettings):
     """Which detector runs (``detector.name``, one of ``DETECTORS``) and its settings (``DetectorSettings``)."""
 
     def __post_init__(self) -> None:
-        if self.name not in REGISTRY:
-            raise InputError(f"unknown detector {self.name!r}; known: {', '.join(DETECTORS)}", field="detector.name")
+        check_detector_name(self.name)
         if self.mask_provider not in MASK_PROVIDERS and ":" not in self.mask_provider:
             raise InputError(f"unknown mask provider {self.mask_provider!r}; known: {', '.join(MASK_PROVIDERS)}, "
                              "or a module:Class path", field="detector.mask_provider")

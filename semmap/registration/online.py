@@ -76,7 +76,7 @@ class _Keyframe:
     #: Its loop-check voxel maps, built the first time a loop is verified against it (``Online._loop_maps``):
     #: under ``True`` the wide check's submap (one map per ``loop_leaves`` leaf), under ``False`` the narrow
     #: check's map of its own observation (the finest leaf).
-    loop_maps: dict[bool, list[small_gicp.GaussianVoxelMap]] = field(default_factory=dict)
+    loop_maps: dict[bool, list[tuple[float, small_gicp.GaussianVoxelMap]]] = field(default_factory=dict)
 
 
 def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float) -> float:
@@ -293,9 +293,8 @@ class Online(Registrar):
         """
         online, voxel = self.online, self.config.clouds.voxel_size
         wide = drift > online.loop_max_correction_m
-        leaves = online.loop_leaves if wide else online.loop_leaves[-1:]
         transformation, result = estimate, None
-        for model, leaf in zip(self._loop_maps(j, wide), leaves):
+        for leaf, model in self._loop_maps(j, wide):
             result = small_gicp.align(model, source.cloud, transformation,
                                       max_correspondence_distance=self.config.clouds.distance_voxels * leaf * voxel,
                                       max_iterations=LOOP_ITERATIONS)
@@ -309,20 +308,20 @@ class Online(Registrar):
                            self.config.clouds.distance_voxels * voxel)
         return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
 
-    def _loop_maps(self, j: int, wide: bool) -> list[small_gicp.GaussianVoxelMap]:
-        """Keyframe ``j``'s loop-check voxel maps in its own frame. Wide: its submap, one map per ``loop_leaves``
-        leaf, of its observation and those of the ``loop_submap_keyframes`` keyframes on either side placed by
-        the graph's poses. Narrow: its own observation at the finest leaf. Built once; the maps of at most
+    def _loop_maps(self, j: int, wide: bool) -> list[tuple[float, small_gicp.GaussianVoxelMap]]:
+        """Keyframe ``j``'s loop-check voxel maps in its own frame, coarse to fine, each with its leaf (in voxel
+        sizes). Wide: its submap, one map per ``loop_leaves`` leaf, of its observation and those of the
+        ``loop_submap_keyframes`` keyframes on either side placed by the graph's poses. Narrow: its own observation at the finest leaf. Built once; the maps of at most
         ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
         keyframe = self._keyframes[j]
         if wide not in keyframe.loop_maps:
             leaves = self.online.loop_leaves if wide else self.online.loop_leaves[-1:]
             reach = self.online.loop_submap_keyframes if wide else 0
-            maps = [small_gicp.GaussianVoxelMap(leaf * self.config.clouds.voxel_size) for leaf in leaves]
+            maps = [(leaf, small_gicp.GaussianVoxelMap(leaf * self.config.clouds.voxel_size)) for leaf in leaves]
             to_keyframe = np.linalg.inv(keyframe.pose)
             for other in self._keyframes[max(j - reach, 0):j + reach + 1]:
                 placed = np.eye(4) if other is keyframe else to_keyframe @ other.pose
-                for model in maps:
+                for _, model in maps:
                     model.insert(other.observation.cloud, placed)
             keyframe.loop_maps[wide] = maps
         if keyframe in self._mapped:
