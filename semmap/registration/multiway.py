@@ -17,7 +17,8 @@ import numpy as np
 import open3d as o3d
 
 from semmap.registration.base import odometry_information, pose_difference
-from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.clouds import MIN_POINTS
+from semmap.registration.local_model import Scan
 from semmap.registration.variants import Icp, icp
 
 log = logging.getLogger(__name__)
@@ -31,15 +32,13 @@ class Multiway(Icp):
 
     def __init__(self, config):
         super().__init__(config)
-        self._clouds: list[o3d.geometry.PointCloud] = []
+        self._scans: list[Scan] = []
         self._odometry: list[np.ndarray | None] = []
         self.loop_closures = 0
         self.window_edges = 0
 
     def _accepted(self, frame, pose, trusted):
-        if self._source is None:
-            self._source = frame_cloud(frame, self.config.clouds)
-        self._clouds.append(self._source)   # one per frame: the pose graph has a node for each
+        self._scans.append(self._current_scan(frame))   # one per frame: the pose graph has a node for each
         self._odometry.append(frame.pose_odom)
         super()._accepted(frame, pose, trusted)
 
@@ -59,17 +58,18 @@ class Multiway(Icp):
 
     def _information(self, a: int, b: int, distance: float, transformation) -> np.ndarray:
         """The edge's information matrix from its clouds; a weak identity when a frame saw (almost) nothing."""
-        if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
+        if min(len(self._scans[a].cloud.points), len(self._scans[b].cloud.points)) < MIN_POINTS:
             return np.eye(6)
-        return reg.get_information_matrix_from_point_clouds(self._clouds[a], self._clouds[b], distance, transformation)
+        return reg.get_information_matrix_from_point_clouds(self._scans[a].cloud, self._scans[b].cloud, distance,
+                                                            transformation)
 
     def _edge(self, a: int, b: int, poses: np.ndarray, distance: float) -> reg.PoseGraphEdge | None:
         """An uncertain edge from ICP of frame ``a`` onto frame ``b`` from their streamed poses; None if it fails."""
         cfg = self.config
-        if min(len(self._clouds[a].points), len(self._clouds[b].points)) < MIN_POINTS:
+        if min(len(self._scans[a].cloud.points), len(self._scans[b].cloud.points)) < MIN_POINTS:
             return None
         init = np.linalg.inv(poses[b]) @ poses[a]
-        result = icp(self._clouds[a], self._clouds[b], init, cfg)
+        result = icp(self._scans[a], self._scans[b].levels, init, cfg)
         if result is None:
             return None
         jump_m, jump_deg = pose_difference(init, np.asarray(result.transformation))

@@ -38,8 +38,9 @@ class CloudsConfig:
     #: graph, ``multiway``'s pose graph, and the distance at which every variant's fitness and inlier RMSE are
     #: measured for the guard (comparable across methods) and its point-to-plane information for the odometry fusion.
     distance_voxels: float = 1.5
-    #: Frames in the local map that ``fgr``, ``fgr_icp``, ``icp`` (and ``multiway``'s streaming ICP) register
-    #: against. Shared by the ICP and FGR families.
+    #: The last trusted frames that make up the local model ``fgr``, ``fgr_icp``, ``icp`` (and ``multiway``'s
+    #: streaming ICP) register against (``semmap.registration.local_model``: each frame added once, never rebuilt).
+    #: Shared by the ICP and FGR families.
     local_map_frames: int = 8
     #: Snap this many of each frame's largest planes (RANSAC, Open3D) onto their fit in its registration cloud:
     #: points projected, normals the plane's (``semmap.registration.clouds.snap_planes``). 0 leaves the cloud as
@@ -195,7 +196,12 @@ FGR_ICP_INITS = ("fgr", "best")
 class FgrConfig:
     """``registration.fgr``: Open3D's Fast Global Registration (``fgr``, ``fgr_icp``, ``fgr_seed``)."""
 
-    #: FGR correspondence distance, in voxel sizes.
+    #: ``fgr`` and ``fgr_icp``: FPFH and FGR run on the registration cloud down-sampled to this many voxel sizes
+    #: (``clouds.voxel_size``); FPFH's radius and FGR's correspondence distance scale with it. 1 registers the
+    #: registration cloud itself: several times the cost for no better track on the twins measured
+    #: (reports/registration.md, "The ICP family on a persistent local model").
+    voxel_scale: float = 2.0
+    #: FGR correspondence distance, in FGR voxels.
     distance_voxels: float = 1.5
     #: ``fgr_icp``: where ICP starts: ``best`` (from FGR's result and from the prior, the result with the higher
     #: fitness, then lower RMSE, kept) or ``fgr`` (FGR's result when it lands near the prior, else the prior).
@@ -214,6 +220,8 @@ class FgrConfig:
     def __post_init__(self) -> None:
         if self.icp_init not in FGR_ICP_INITS:
             raise ValueError(f"registration.fgr.icp_init must be fgr or best, got {self.icp_init!r}")
+        if self.voxel_scale < 1:
+            raise ValueError(f"registration.fgr.voxel_scale must be >= 1, got {self.voxel_scale!r}")
         for name in ("keyframe_m", "keyframe_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.fgr.{name} must be > 0, got {getattr(self, name)!r}")

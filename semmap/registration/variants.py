@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,11 +13,13 @@ import open3d as o3d
 from semmap.errors import InputError
 from semmap.registration.base import Registrar, pose_difference
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.local_model import Level, LocalModel, Scan, make_scan
 from semmap.registration.settings import CloudsConfig, RegistrationSettings
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
 reg = o3d.pipelines.registration
+treg = o3d.t.pipelines.registration
 #: The point-to-plane residuals' standard deviation is taken as at least this (metres): a near-perfect fit of a
 #: few points must not outweigh the odometry in every direction.
 MIN_PLANE_SIGMA_M = 0.002
@@ -47,39 +48,47 @@ def fgr(source, target, voxel: float, distance_voxels: float, source_features: r
     return np.asarray(result.transformation)
 
 
-def icp(source, target, init: np.ndarray, config: RegistrationSettings) -> reg.RegistrationResult | None:
-    """Coarse-to-fine point-to-plane or coloured ICP of ``source`` onto ``target`` from ``init``.
+@dataclass(frozen=True)
+class Fit:
+    """An ICP result: the source's pose in the target's frame, its fitness (inlier fraction) and inlier RMSE."""
 
-    None when the clouds share no correspondences at some scale (Open3D raises then). The scales (``icp.scales`` x
-    voxel size) follow Open3D's multi-scale ICP: a coarse pass with a wide correspondence distance pulls in priors
-    that are tens of centimetres off, the finest pass is precise.
+    transformation: np.ndarray
+    fitness: float
+    inlier_rmse: float
+
+
+def icp(source: Scan, target: list[Level], init: np.ndarray, config: RegistrationSettings) -> Fit | None:
+    """Coarse-to-fine point-to-plane or coloured ICP of ``source`` onto ``target``'s levels from ``init``.
+
+    Open3D's tensor pipeline, which takes the target's colour gradients as given (computed once per frame,
+    ``semmap.registration.local_model``); the legacy pipeline fits them anew at every call. None when the clouds
+    share no correspondences at some scale. The scales (``icp.scales`` x voxel size) follow Open3D's multi-scale
+    ICP: a coarse pass with a wide correspondence distance pulls in priors that are tens of centimetres off, the
+    finest pass is precise.
     """
     pose = np.asarray(init, float)
     result = None
-    for scale in config.icp.scales:
-        voxel = scale * config.clouds.voxel_size
-        src, tgt = (source, target) if scale == 1 else (_coarse(source, voxel), _coarse(target, voxel))
-        distance = config.clouds.distance_voxels * voxel
-        criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp.iterations)
-        kernel = reg.TukeyLoss(k=voxel)   # robust to Kinect noise and to newly seen surfaces
+    criteria = treg.ICPConvergenceCriteria(max_iteration=config.icp.iterations)
+    for src, tgt in zip(source.levels, target):
+        if not len(src) or not len(tgt):
+            return None
+        kernel = treg.robust_kernel.RobustKernel(treg.robust_kernel.RobustKernelMethod.TukeyLoss, tgt.voxel)
+        estimation = (treg.TransformationEstimationForColoredICP(kernel=kernel) if config.icp.method == "colored"
+                      else treg.TransformationEstimationPointToPlane(kernel))   # Tukey: robust to noise, new surfaces
         try:
-            if config.icp.method == "colored":
-                result = reg.registration_colored_icp(src, tgt, distance, pose,
-                                                      reg.TransformationEstimationForColoredICP(kernel=kernel),
-                                                      criteria)
-            else:
-                result = reg.registration_icp(src, tgt, distance, pose,
-                                              reg.TransformationEstimationPointToPlane(kernel), criteria)
+            result = treg.icp(src.tensor, tgt.tensor, config.clouds.distance_voxels * tgt.voxel,
+                              o3d.core.Tensor(pose), estimation, criteria)
         except RuntimeError:
             return None
-        pose = np.asarray(result.transformation)
-    return result
+        if result.fitness <= 0:
+            return None
+        pose = result.transformation.numpy()
+    return None if result is None else Fit(pose, float(result.fitness), float(result.inlier_rmse))
 
 
-def _coarse(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointCloud:
-    down = pcd.voxel_down_sample(voxel)
-    down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
-    return down
+def scan_of(cloud: o3d.geometry.PointCloud, config: RegistrationSettings) -> Scan:
+    """A frame's registration cloud at every ICP scale, with colour gradients where ICP is coloured."""
+    return make_scan(cloud, config.clouds.voxel_size, config.icp.scales, config.icp.method == "colored")
 
 
 def evaluate(source, target, pose: np.ndarray, clouds: CloudsConfig) -> tuple[float, float]:
@@ -178,53 +187,49 @@ class DeadReckoning(Registrar):
 
 
 class LocalMapRegistrar(Registrar):
-    """Registers each frame against a local map: the last ``clouds.local_map_frames`` frames' clouds, in the world."""
+    """Registers each frame against a local model of the last ``clouds.local_map_frames`` trusted frames, in the
+    world (``local_model.LocalModel``: each frame added once, never rebuilt)."""
 
     def __init__(self, config: RegistrationSettings):
         super().__init__(config)
-        self._recent: deque[o3d.geometry.PointCloud] = deque(maxlen=config.clouds.local_map_frames)
-        self._source: o3d.geometry.PointCloud | None = None
-        self._target: o3d.geometry.PointCloud | None = None
+        self._model = LocalModel(config.clouds.local_map_frames)
+        self._scan: Scan | None = None   # the current frame's, made once
 
-    def _local_map(self) -> o3d.geometry.PointCloud:
-        merged = o3d.geometry.PointCloud()
-        for pcd in self._recent:
-            merged += pcd
-        voxel = self.config.clouds.voxel_size
-        merged = merged.voxel_down_sample(voxel)
-        merged.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
-        return merged
+    def _current_scan(self, frame: Frame) -> Scan:
+        if self._scan is None:
+            self._scan = scan_of(frame_cloud(frame, self.config.clouds), self.config)
+        return self._scan
 
     def _register(self, frame, prior):
-        self._source = frame_cloud(frame, self.config.clouds)
-        target = self._local_map()
-        if len(self._source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
+        source = self._current_scan(frame)
+        if len(source.cloud.points) < MIN_POINTS or len(self._model) < MIN_POINTS:
             return None
-        self._target = target
-        return self._solve(self._source, target, prior)
+        return self._solve(source, prior)
 
     def _information(self, pose):
-        information = point_to_plane_information(self._source, self._target, pose, self.config.clouds)
+        information = point_to_plane_information(self._scan.cloud, self._model.cloud, pose, self.config.clouds)
         return None if information is None else without_degenerate(information, self.config.prior.degeneracy_ratio)
 
-    def _solve(self, source, target, prior):
+    def _solve(self, source: Scan, prior: np.ndarray) -> tuple[np.ndarray, float, float] | None:
         raise NotImplementedError
 
-    def _best_icp(self, source, target, inits: list[np.ndarray], prior: np.ndarray, also: list = ()):
-        """ICP from each start, and with ``icp.from_previous`` from the previous pose too; the best (``best_fit``) of
-        those and the results ``also`` (already run)."""
+    def _best_icp(self, source: Scan, inits: list[np.ndarray], prior: np.ndarray, also: list = ()):
+        """ICP onto the local model from each start, and with ``icp.from_previous`` from the previous pose too; the
+        best (``best_fit``) of those and the results ``also`` (already run)."""
         bounds = None
         if self.config.icp.from_previous:
             bounds = (self.config.guard.max_jump_m, self.config.guard.max_jump_deg)
             if not also and not any(np.allclose(init, self.poses[-1]) for init in inits):
                 inits = [*inits, self.poses[-1]]
+        target = self._model.levels
         return best_fit([*also, *(icp(source, target, init, self.config) for init in inits)], prior, bounds)
 
     def _accepted(self, frame, pose, trusted):
         if trusted:
-            source = self._source if self._source is not None else frame_cloud(frame, self.config.clouds)
-            self._recent.append(o3d.geometry.PointCloud(source).transform(pose))
-        self._source = None
+            scan = self._current_scan(frame)
+            if len(scan.cloud.points) >= MIN_POINTS:
+                self._model.add(scan, pose)
+        self._scan = None
 
 
 def best_fit(results, prior: np.ndarray | None = None, bounds: tuple[float, float] | None = None):
@@ -247,14 +252,14 @@ def best_fit(results, prior: np.ndarray | None = None, bounds: tuple[float, floa
 class Icp(LocalMapRegistrar):
     """ICP against the local map from the motion prior (and, with ``icp.from_previous``, from the previous pose)."""
 
-    def _solve(self, source, target, prior):
-        result = self._best_icp(source, target, [prior], prior)
+    def _solve(self, source, prior):
+        result = self._best_icp(source, [prior], prior)
         return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
 
 
 @dataclass(eq=False)
 class _Keyframe:
-    """A keyframe of the FGR variants: its world pose, its registration cloud (camera frame) and that cloud's FPFH."""
+    """A keyframe of the FGR variants: its world pose, its FGR cloud (camera frame) and that cloud's FPFH."""
 
     pose: np.ndarray
     cloud: o3d.geometry.PointCloud
@@ -271,31 +276,40 @@ class KeyframeFgr(LocalMapRegistrar):
     def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         self._keyframe: _Keyframe | None = None
-        self._features: reg.Feature | None = None   # the current frame's FPFH, once computed
+        self._features: tuple[o3d.geometry.PointCloud, reg.Feature] | None = None   # the current frame's, once
 
     def _far_from_keyframe(self, pose: np.ndarray) -> bool:
         moved_m, moved_deg = pose_difference(self._keyframe.pose, pose)
         return moved_m >= self.config.fgr.keyframe_m or moved_deg >= self.config.fgr.keyframe_deg
 
-    def _global(self, source: o3d.geometry.PointCloud) -> np.ndarray | None:
+    def _global(self, source: Scan) -> np.ndarray | None:
         """The frame's world pose by FGR onto the last keyframe; None when there is none or FGR finds nothing."""
         if self._keyframe is None:
             return None
-        voxel = self.config.clouds.voxel_size
-        if self._features is None:
-            self._features = fpfh(source, voxel)
-        relative = fgr(source, self._keyframe.cloud, voxel, self.config.fgr.distance_voxels,
-                       source_features=self._features, target_features=self._keyframe.features)
+        cloud, features = self._features_of(source)
+        relative = fgr(cloud, self._keyframe.cloud, self._fgr_voxel, self.config.fgr.distance_voxels,
+                       source_features=features, target_features=self._keyframe.features)
         return None if relative is None else self._keyframe.pose @ relative
 
+    @property
+    def _fgr_voxel(self) -> float:
+        return self.config.fgr.voxel_scale * self.config.clouds.voxel_size
+
+    def _features_of(self, source: Scan) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
+        """The current frame's FGR cloud (its registration cloud at ``fgr.voxel_scale``) and FPFH, made once."""
+        if self._features is None:
+            cloud = source.cloud
+            if self.config.fgr.voxel_scale > 1:
+                cloud = cloud.voxel_down_sample(self._fgr_voxel)
+                cloud.normalize_normals()
+            self._features = cloud, fpfh(cloud, self._fgr_voxel)
+        return self._features
+
     def _accepted(self, frame, pose, trusted):
-        if self._source is None:
-            self._source = frame_cloud(frame, self.config.clouds)
-        if (trusted and len(self._source.points) >= MIN_POINTS
+        scan = self._current_scan(frame)
+        if (trusted and len(scan.cloud.points) >= MIN_POINTS
                 and (self._keyframe is None or self._far_from_keyframe(pose))):
-            features = self._features if self._features is not None else fpfh(self._source,
-                                                                                self.config.clouds.voxel_size)
-            self._keyframe = _Keyframe(np.asarray(pose, float).copy(), self._source, features)
+            self._keyframe = _Keyframe(np.asarray(pose, float).copy(), *self._features_of(scan))
         self._features = None
         super()._accepted(frame, pose, trusted)
 
@@ -303,9 +317,9 @@ class KeyframeFgr(LocalMapRegistrar):
 class Fgr(KeyframeFgr):
     """FGR of each frame onto the last keyframe; the prior is only the guard's reference, the local map its fit's."""
 
-    def _solve(self, source, target, prior):
+    def _solve(self, source, prior):
         pose = self._global(source)
-        return None if pose is None else (pose, *evaluate(source, target, pose, self.config.clouds))
+        return None if pose is None else (pose, *evaluate(source.cloud, self._model.cloud, pose, self.config.clouds))
 
 
 class FgrIcp(KeyframeFgr):
@@ -318,18 +332,18 @@ class FgrIcp(KeyframeFgr):
     ``icp.from_previous`` adds a start at the previous pose and prefers the results inside the jump bounds.
     """
 
-    def _solve(self, source, target, prior):
+    def _solve(self, source, prior):
         refused = bool(self.reports) and not self.reports[-1].accepted
         due = self._keyframe is not None and (refused or self._far_from_keyframe(prior))
         inits = [coarse] if due and (coarse := self._usable(self._global(source), prior)) is not None else []
         if not inits or self.config.fgr.icp_init == "best":
             inits.append(prior)
-        result = self._best_icp(source, target, inits, prior)
+        result = self._best_icp(source, inits, prior)
         guard = self.config.guard
         if not due and (result is None or result.fitness < guard.min_fitness or result.inlier_rmse > guard.max_rmse):
             coarse = self._usable(self._global(source), prior)   # relocalise
             if coarse is not None:
-                result = self._best_icp(source, target, [coarse], prior, also=[result])
+                result = self._best_icp(source, [coarse], prior, also=[result])
         return None if result is None else (np.asarray(result.transformation), result.fitness, result.inlier_rmse)
 
     def _usable(self, coarse: np.ndarray | None, prior: np.ndarray) -> np.ndarray | None:

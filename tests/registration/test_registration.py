@@ -13,7 +13,7 @@ from semmap.registration import (ESTIMATORS, AnchorConfig, CloudsConfig, FgrConf
                                  PriorConfig, RegistrationConfig, make_registrar)
 from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
 from semmap.registration.clouds import snap_planes
-from semmap.registration.variants import point_to_plane_information, without_degenerate
+from semmap.registration.variants import point_to_plane_information, scan_of, without_degenerate
 from semmap.errors import InputError
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -207,8 +207,9 @@ def test_the_icp_variants_fuse_without_a_noisy_walls_slide_and_rgbd_odometry_kee
         registrar = make_registrar(RegistrationConfig(method=method, prior=PriorConfig(degeneracy_ratio=ratio)))
         if method == "rgbd_odometry":
             registrar._current, registrar._target = (None, source), target
-        else:
-            registrar._source, registrar._target = source, target
+        else:   # the frame's scan, and the wall in its local model
+            registrar._scan = scan_of(source, registrar.config)
+            registrar._model.add(scan_of(target, registrar.config), np.eye(4))
         strength = np.linalg.eigvalsh(registrar._information(truth))
         assert np.sum(strength < 1e-6 * strength.max()) == free, (method, ratio)
 
