@@ -38,7 +38,7 @@ from semmap.geometry import back_project
 from semmap.registration.base import Registrar, pose_difference
 from semmap.registration.clouds import MIN_POINTS
 from semmap.registration.settings import RegistrationSettings
-from semmap.registration.variants import MIN_PLANE_SIGMA_M, without_degenerate
+from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
@@ -77,6 +77,9 @@ class _Keyframe:
     #: under ``True`` the wide check's submap (one map per ``loop_leaves`` leaf), under ``False`` the narrow
     #: check's map of its own observation (the finest leaf).
     loop_maps: dict[bool, list[tuple[float, small_gicp.GaussianVoxelMap]]] = field(default_factory=dict)
+    #: FGR's cloud and FPFH features: of its own observation (``False``, computed once) and of its wide check's
+    #: submap (``True``, dropped with the submap when the graph moves).
+    features: dict[bool, tuple[o3d.geometry.PointCloud, reg.Feature]] = field(default_factory=dict)
 
 
 def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float) -> float:
@@ -261,7 +264,7 @@ class Online(Registrar):
         for _, j, drift in sorted(candidates)[:online.loop_candidates]:
             old = self._keyframes[j]
             estimate = np.linalg.inv(old.pose) @ new.pose
-            verified = self._verify_loop(j, new.observation, estimate, drift)
+            verified = self._verify_loop(j, new, estimate, drift)
             if verified is None:
                 continue
             transformation, fitness, rmse = verified
@@ -280,33 +283,78 @@ class Online(Registrar):
         return edge_information(source, target, transformation,
                                 self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
 
-    def _verify_loop(self, j: int, source: _Observation, estimate: np.ndarray,
+    def _verify_loop(self, j: int, new: _Keyframe, estimate: np.ndarray,
                      drift: float) -> tuple[np.ndarray, float, float] | None:
-        """VGICP of ``source`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness and
-        inlier RMSE (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
+        """VGICP of keyframe ``new`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness
+        and inlier RMSE (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
         ``max_rmse`` and the correction bounds, else None.
 
         Where the drift gathered since the two were last tied (``drift``) may exceed ``loop_max_correction_m``,
         the check is wide: coarse to fine over ``loop_leaves`` against keyframe ``j``'s submap, the correction
-        bounded by ``loop_max_correction_m`` plus ``drift``. Otherwise it is narrow: the finest leaf against
-        keyframe ``j`` alone, within ``loop_max_correction_m``.
+        bounded by ``loop_max_correction_m`` plus ``drift``, and (``loop_global``) where that fails, again from
+        FGR's alignment of the two. Otherwise it is narrow: the finest leaf against keyframe ``j`` alone, within
+        ``loop_max_correction_m``.
         """
+        wide = drift > self.online.loop_max_correction_m
+        verified = self._loop_fit(j, new.observation, estimate, estimate, drift, wide)
+        if verified is None and wide and self.online.loop_global:
+            start = self._global_start(j, new, estimate, drift)
+            if start is not None:
+                verified = self._loop_fit(j, new.observation, start, estimate, drift, wide)
+        return verified
+
+    def _loop_fit(self, j: int, source: _Observation, start: np.ndarray, estimate: np.ndarray, drift: float,
+                  wide: bool) -> tuple[np.ndarray, float, float] | None:
+        """VGICP of ``source`` onto keyframe ``j``'s loop maps from ``start``; the fit if it passes the checks."""
         online, voxel = self.online, self.config.clouds.voxel_size
-        wide = drift > online.loop_max_correction_m
-        transformation, result = estimate, None
+        transformation, result = start, None
         for leaf, model in self._loop_maps(j, wide):
             result = small_gicp.align(model, source.cloud, transformation,
                                       max_correspondence_distance=self.config.clouds.distance_voxels * leaf * voxel,
                                       max_iterations=LOOP_ITERATIONS)
             transformation = np.asarray(result.T_target_source)
         fitness = result.num_inliers / max(source.size, 1)
-        moved_m, moved_deg = pose_difference(estimate, transformation)
-        if (fitness < online.loop_min_fitness or moved_m > online.loop_max_correction_m + (drift if wide else 0.0)
-                or moved_deg > online.loop_max_correction_deg):
+        if fitness < online.loop_min_fitness or not self._within_bounds(estimate, transformation, drift, wide):
             return None
         rmse = inlier_rmse(source, self._keyframes[j].observation, transformation,
                            self.config.clouds.distance_voxels * voxel)
         return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
+
+    def _within_bounds(self, estimate: np.ndarray, transformation: np.ndarray, drift: float, wide: bool) -> bool:
+        """Whether a loop fit corrects the estimated relative pose by no more than a loop may."""
+        moved_m, moved_deg = pose_difference(estimate, transformation)
+        return (moved_m <= self.online.loop_max_correction_m + (drift if wide else 0.0)
+                and moved_deg <= self.online.loop_max_correction_deg)
+
+    def _global_start(self, j: int, new: _Keyframe, estimate: np.ndarray, drift: float) -> np.ndarray | None:
+        """FGR of keyframe ``new`` onto keyframe ``j``'s submap: a start for VGICP that does not rely on the
+        estimate, if it lands within the loop's correction bounds; else None."""
+        source_cloud, source_features = self._features(new, submap=False)
+        target_cloud, target_features = self._features(self._keyframes[j], submap=True)
+        if min(len(source_cloud.points), len(target_cloud.points)) < MIN_POINTS:
+            return None
+        voxel = self.config.fgr.voxel_scale * self.config.clouds.voxel_size
+        start = fgr(source_cloud, target_cloud, voxel, self.config.fgr.distance_voxels, source_features,
+                    target_features)
+        return start if start is not None and self._within_bounds(estimate, start, drift, True) else None
+
+    def _features(self, keyframe: _Keyframe, submap: bool) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
+        """FGR's cloud (in the keyframe's frame, at ``fgr.voxel_scale`` voxels, with normals) and its FPFH: of
+        the keyframe's observation, or of its wide check's submap; made once (a submap's until the graph moves)."""
+        if submap not in keyframe.features:
+            voxel = self.config.fgr.voxel_scale * self.config.clouds.voxel_size
+            j = self._keyframes.index(keyframe)
+            reach = self.online.loop_submap_keyframes if submap else 0
+            to_keyframe = np.linalg.inv(keyframe.pose)
+            cloud = o3d.geometry.PointCloud()
+            for other in self._keyframes[max(j - reach, 0):j + reach + 1]:
+                part = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(other.observation.cloud.points()[:, :3]))
+                part.normals = o3d.utility.Vector3dVector(other.observation.cloud.normals()[:, :3])
+                cloud += part.transform(np.eye(4) if other is keyframe else to_keyframe @ other.pose)
+            cloud = cloud.voxel_down_sample(voxel)
+            cloud.normalize_normals()
+            keyframe.features[submap] = cloud, fpfh(cloud, voxel)
+        return keyframe.features[submap]
 
     def _loop_maps(self, j: int, wide: bool) -> list[tuple[float, small_gicp.GaussianVoxelMap]]:
         """Keyframe ``j``'s loop-check voxel maps in its own frame, coarse to fine, each with its leaf (in voxel
@@ -341,8 +389,9 @@ class Online(Registrar):
                                     reg.GlobalOptimizationConvergenceCriteria(), option)
         for keyframe, node in zip(self._keyframes, self._graph.nodes):
             keyframe.pose = np.asarray(node.pose).copy()
-        for keyframe in self._mapped:   # a submap was placed by the poses that just moved
+        for keyframe in self._keyframes:   # a submap was placed by the poses that just moved
             keyframe.loop_maps.pop(True, None)
+            keyframe.features.pop(True, None)
         self._pending = False
         self.corrections += 1
 

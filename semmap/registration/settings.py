@@ -194,9 +194,11 @@ FGR_ICP_INITS = ("fgr", "best")
 
 @dataclass(frozen=True)
 class FgrConfig:
-    """``registration.fgr``: Open3D's Fast Global Registration (``fgr``, ``fgr_icp``, ``fgr_seed``)."""
+    """``registration.fgr``: Open3D's Fast Global Registration (``fgr``, ``fgr_icp``, ``fgr_seed``, and ``online``'s
+    wide loop check)."""
 
-    #: ``fgr`` and ``fgr_icp``: FPFH and FGR run on the registration cloud down-sampled to this many voxel sizes
+    #: ``fgr``, ``fgr_icp`` and ``online``'s wide loop check (``online.loop_global``): FPFH and FGR run on the
+    #: registration cloud down-sampled to this many voxel sizes
     #: (``clouds.voxel_size``); FPFH's radius and FGR's correspondence distance scale with it. 1 registers the
     #: registration cloud itself: several times the cost for no better track on the twins measured
     #: (reports/registration.md, "The ICP family on a persistent local model").
@@ -292,6 +294,11 @@ class OnlineConfig:
     #: Leaf sizes of the wide check's coarse-to-fine registration, in voxel sizes; the narrow check uses the last
     #: (which should be the tracking model's finest).
     loop_leaves: list[float] = field(default_factory=lambda: [4.0, 1.5])
+    #: The wide check also tries Fast Global Registration (Open3D's FGR on FPFH features at ``fgr.voxel_scale``
+    #: voxels, a keyframe's features computed once) of the new keyframe onto the old keyframe's submap, and
+    #: VGICP from its result, where VGICP from the estimated relative pose fails: a loop the estimate has drifted
+    #: too far from to converge, the same bounds deciding.
+    loop_global: bool = True
     #: A new keyframe looks for loops only if its view constrains every motion: the weakest eigenvalue of its
     #: point-to-plane information (a rotation counted as the motion of a point 1 m away) at least this fraction
     #: of the strongest. A view of floor and one wall lets a loop fit slide along the wall with a perfect fitness.

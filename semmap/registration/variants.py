@@ -76,8 +76,9 @@ def icp(source: Scan, target: list[Level], init: np.ndarray, config: Registratio
         estimation = (treg.TransformationEstimationForColoredICP(kernel=kernel) if config.icp.method == "colored"
                       else treg.TransformationEstimationPointToPlane(kernel))   # Tukey: robust to noise, new surfaces
         try:
-            result = treg.icp(src.tensor, tgt.tensor, config.clouds.distance_voxels * tgt.voxel,
-                              o3d.core.Tensor(pose), estimation, criteria)
+            with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no "0 correspondences"
+                result = treg.icp(src.tensor, tgt.tensor, config.clouds.distance_voxels * tgt.voxel,
+                                  o3d.core.Tensor(pose), estimation, criteria)
         except RuntimeError:
             return None
         if result.fitness <= 0:

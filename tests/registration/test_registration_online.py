@@ -168,8 +168,37 @@ def test_a_submap_pulls_in_a_loop_estimate_many_centimetres_off(frames):
     off[:3, :3] = np.array([[np.cos(0.05), -np.sin(0.05), 0.0], [np.sin(0.05), np.cos(0.05), 0.0], [0, 0, 1]])
     off[:3, 3] = [0.08, 0.0, 0.09]
     estimate = truth(a, b) @ off
-    verified = wide._verify_loop(b, keyframes[a].observation, estimate, drift=0.2)
+    verified = wide._verify_loop(b, keyframes[a], estimate, drift=0.2)
     assert verified is not None
     moved_m, moved_deg = pose_difference(verified[0], truth(a, b))
     assert moved_m < 0.01 and moved_deg < 0.5
-    assert narrow._verify_loop(b, narrow._keyframes[a].observation, estimate, drift=0.0) is None
+    assert narrow._verify_loop(b, narrow._keyframes[a], estimate, drift=0.0) is None
+
+
+def test_global_registration_closes_a_wide_loop_whose_estimate_is_too_far_off_for_vgicp(frames):
+    """An estimate 71 cm and 8 degrees off: VGICP from it (the wide check alone) refuses the loop; FGR of the
+    keyframe onto the old keyframe's submap gives a start from which VGICP closes it."""
+    import open3d as o3d
+
+    from semmap.registration.base import pose_difference
+
+    o3d.utility.random.seed(0)
+    with_fgr, _ = run(frames, loop_min_gap=20, loop_global=True)
+    without, _ = run(frames, loop_min_gap=20, loop_global=False)
+    keyframes = with_fgr._keyframes
+
+    def truth(a, b):
+        return np.linalg.inv(frames[keyframes[b].frame].pose_gt) @ frames[keyframes[a].frame].pose_gt
+
+    pairs = [(a, b) for a in range(len(keyframes)) for b in range(a) if keyframes[a].frame - keyframes[b].frame >= 20]
+    a, b = min(pairs, key=lambda p: sum(pose_difference(np.eye(4), truth(*p))))
+    turn = np.radians(8.0)
+    off = np.eye(4)
+    off[:3, :3] = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0, 0, 1]])
+    off[:3, 3] = [0.5, 0.0, 0.5]
+    estimate = truth(a, b) @ off
+    assert without._verify_loop(b, without._keyframes[a], estimate, drift=0.8) is None
+    verified = with_fgr._verify_loop(b, keyframes[a], estimate, drift=0.8)
+    assert verified is not None
+    moved_m, moved_deg = pose_difference(verified[0], truth(a, b))
+    assert moved_m < 0.01 and moved_deg < 0.5
