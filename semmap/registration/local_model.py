@@ -6,7 +6,8 @@ fine points, colours and normals per coarse voxel (no normals estimated again), 
 colour gradients are computed once, on the frame's own points. The ``LocalModel`` holds the last
 ``clouds.local_map_frames`` trusted frames in the world as per-voxel sums at every scale: each frame is added
 once and subtracted once when it ages out, so the model is never merged, down-sampled or given normals anew.
-Its voxel means are those of the frames' points in the window, as a down-sampled merge of those frames would be.
+Its voxel means are those of the frames' points in the window, as a down-sampled merge of those frames would be;
+only the coarse levels' normals are fitted anew, on their few points, once per added frame.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import open3d as o3d
 DTYPE = o3d.core.float32
 #: Neighbours of a point's colour gradient fit (Open3D's default), within 2.5 voxels as its normal's.
 GRADIENT_NEIGHBOURS = 30
+#: A coarse level's normals are fitted over this many of its voxels, as the fine cloud's are (``frame_cloud``).
+NORMAL_RADIUS_VOXELS = 2.5
 _OFFSET = 1 << 20   # voxel indices are packed into 21 bits per axis: +-2^20 voxels (31 km at 3 cm)
 
 
@@ -87,6 +90,14 @@ def level_from_sums(voxel: float, sums: np.ndarray, counts: np.ndarray) -> Level
     means, normals, length = means[keep], normals[keep], length[keep]
     return Level(voxel, means[:, :3], np.clip(means[:, 3:6], 0, 1), normals / length[:, None],
                  means[:, 9:12] if means.shape[1] == 12 else None)
+
+
+def _normals(points: np.ndarray, guess: np.ndarray, voxel: float) -> np.ndarray:
+    """Normals fitted to ``points`` over ``NORMAL_RADIUS_VOXELS`` voxels, turned to agree with ``guess``."""
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=NORMAL_RADIUS_VOXELS * voxel, max_nn=30))
+    normals = np.asarray(cloud.normals)
+    return np.where((np.einsum("ij,ij->i", normals, guess) < 0)[:, None], -normals, normals)
 
 
 def _gradients(level: Level) -> np.ndarray:
@@ -176,10 +187,19 @@ class LocalModel:
 
     @property
     def levels(self) -> list[Level]:
-        """The model at every scale (voxel means), coarse to fine; made once per added scan."""
+        """The model at every scale (voxel means), coarse to fine; made once per added scan.
+
+        The finest level's normals are the frames' normals averaged per voxel. A coarse level's are fitted to its
+        own points, its surface at its own scale (few points, so little cost): averaged fine normals keep the
+        noise of real Kinect depth, and on the TUM cabinet's sparse keyframes that lost tracks the fitted ones
+        keep (reports/registration.md, "The ICP family on a persistent local model")."""
         if self._levels is None:
-            self._levels = [level_from_sums(voxel, sums, counts)
-                            for voxel, (_, sums, counts) in zip(self._voxels, self._sums)]
+            levels = [level_from_sums(voxel, sums, counts) for voxel, (_, sums, counts) in zip(self._voxels, self._sums)]
+            finest = min(self._voxels, default=0.0)
+            for level in levels:
+                if level.voxel > finest and len(level):
+                    level.normals = _normals(level.points, level.normals, level.voxel)
+            self._levels = levels
         return self._levels
 
     @property

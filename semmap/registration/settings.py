@@ -297,8 +297,9 @@ class OnlineConfig:
     #: The wide check also tries Fast Global Registration (Open3D's FGR on FPFH features at ``fgr.voxel_scale``
     #: voxels, a keyframe's features computed once) of the new keyframe onto the old keyframe's submap, and
     #: VGICP from its result, where VGICP from the estimated relative pose fails: a loop the estimate has drifted
-    #: too far from to converge, the same bounds deciding.
-    loop_global: bool = True
+    #: too far from to converge, the same bounds deciding. Off: on the twins it closed no loop the estimate did
+    #: not, at a cost (reports/registration.md, "Global registration in the wide loop check").
+    loop_global: bool = False
     #: A new keyframe looks for loops only if its view constrains every motion: the weakest eigenvalue of its
     #: point-to-plane information (a rotation counted as the motion of a point 1 m away) at least this fraction
     #: of the strongest. A view of floor and one wall lets a loop fit slide along the wall with a perfect fitness.
