@@ -22,9 +22,7 @@ from __future__ import annotations
 import importlib
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
 
 import numpy as np
 from scipy import ndimage
@@ -34,38 +32,11 @@ from semmap.detection.calibration import bundled_calibration, calibration_model
 from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
                                      object_boxes)
 from semmap.detection.priors import fitted_prior
+from semmap.detection.segments import MaskProvider, Segment
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Segment:
-    """One 2D instance in a frame: its pixel mask and its class scores over ``OBJECT_CLASSES`` (sum <= 1).
-
-    ``mask`` covers the whole image, or only a crop of it whose top-left pixel is ``offset`` (row, column):
-    a crop around the instance costs what the instance costs, a whole-image mask what the image costs, and a
-    house frame holds dozens of instances.
-    """
-
-    mask: np.ndarray
-    scores: np.ndarray
-    offset: tuple[int, int] = (0, 0)
-
-    def strided(self, stride: int) -> tuple[np.ndarray, int, int]:
-        """The mask's pixels on the image's every-``stride``-th row and column, and where that part starts in
-        the strided image (row, column). Any mask that is not boolean (0/1 integers) is read as one."""
-        r0, c0 = self.offset
-        first_r, first_c = -r0 % stride, -c0 % stride
-        part = np.asarray(self.mask[first_r::stride, first_c::stride], dtype=bool)
-        return part, (r0 + first_r) // stride, (c0 + first_c) // stride
-
-
-class MaskProvider(Protocol):
-    """Anything that turns a frame into 2D instance segments."""
-
-    def __call__(self, frame: Frame) -> list[Segment]: ...
 
 
 class RendererMasks:
