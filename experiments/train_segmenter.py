@@ -38,7 +38,8 @@ def render_note(out, run, summary: dict, history: list[dict]) -> str:
     """The run's note: the command, the data, the history and the held-out scores."""
     held = summary["held"]
     rows = "\n".join(f"| {c} | {iou:.3f} | {held['pixels'][c]} |" for c, iou in sorted(held["per_class_iou"].items()))
-    epochs = "\n".join(f"| {h['epoch']} | {h['loss']:.4f} | {h['val_miou']:.4f} | {h['seconds']:.0f} |" for h in history)
+    epochs = "\n".join(f"| {h['epoch']} | {h['loss']:.4f} | {h['val_miou']:.4f} | {h['seconds']:.0f} |"
+                       for h in history)
     timing = summary["inference"]
     return (f"# `{out.name}`\n\nMade by `{run.command}` at `{run.commit}`.\n\n"
             f"{summary['train_frames']} training frames ({summary['train_rooms']} random rooms), "
@@ -72,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-seed", type=int, default=defaults.train_seed)
     parser.add_argument("--no-progress", action="store_true")
     args, rooms, splits, run, rng = start_run(parser, argv, "train_segmenter.py")
-    options = segmenter.SegmenterTraining(**{f.name: getattr(args, f.name) for f in fields(segmenter.SegmenterTraining)})
+    options = segmenter.SegmenterTraining(**{f.name: getattr(args, f.name)
+                                             for f in fields(segmenter.SegmenterTraining)})
     frames = segmenter.FrameSet(args.cache, args.frame_step, rooms.layout, args.size)
     progress = not args.no_progress
 

@@ -15,6 +15,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from semmap.config import config_dir, to_schema
+from semmap.detection.base import OBJECT_CLASSES
 from semmap.detection.models import REQUIRED_FIELDS, card_beside, file_sha256
 from semmap.pipeline import PipelineConfig
 from semmap.report import LADDER
@@ -277,6 +278,24 @@ def test_fit_ensemble_writes_a_routing_and_a_card_naming_its_members_weights(tmp
     assert set(routing["routing"].values()) <= {"bev", "geometric"} and routing["validation_seeds"] == [1300]
     assert set(card["members"]) == {"bev", "geometric"} and card["class_prior"] is None
     assert (tmp_path / "ensemble.md").exists()
+
+
+@pytest.mark.slow
+def test_train_segmenter_writes_weights_and_a_card_with_held_out_iou_and_its_time_per_frame(tmp_path):
+    from semmap.detection.segmenter import SegmenterModel
+
+    out = tmp_path / "segmenter" / "segmenter.pt"
+    assert _script("train_segmenter").main(["--train-seeds", "1000", "--val-seeds", "1300", "--held-seeds", "5000",
+                                            "--frame-step", "60", "--epochs", "1", "--widths", "8,16",
+                                            "--bench-frames", "2", "--cache", str(tmp_path / "frames"),
+                                            "--out", str(out), "--run-dir", str(tmp_path), "--no-progress"]) == 0
+    card = _card(out, "segmenter", "train_segmenter")
+    assert card["training_data"]["train_seeds"] == [1000, 1000] and card["training_data"]["frame_step"] == 60
+    held = card["held_out"]
+    assert 0 <= held["miou"] <= 1 and set(held["per_class_iou"]) <= set(OBJECT_CLASSES) and held["frames"] == 5
+    assert card["inference"]["frame"] == "640x480" and card["inference"]["ms_median"] > 0
+    assert SegmenterModel.load(out).size == (160, 120) and (tmp_path / "segmenter.md").exists()
+    assert len(list((tmp_path / "frames").glob("*.npz"))) == 3   # cached: a rerun only retrains
 
 
 @pytest.mark.slow

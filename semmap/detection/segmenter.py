@@ -9,8 +9,9 @@ pixels, depth taken at one pixel per block (an average would invent depths betwe
 behind it), so a 640x480 frame and a 320x240 training render give the network the same kind of input.
 
 Instances (``split_instances``): semantic segmentation names classes, not objects, so each class's region is
-cut where the depth jumps between neighbouring pixels (by more than ``DEPTH_EDGE`` of the depth) and where
-depth is missing (the sensor loses it at object edges), and split into 4-connected components; components
+cut where the depth jumps between neighbouring pixels of the class (by more than ``DEPTH_EDGE`` of the depth:
+the farther pixel is cut) and where depth is missing (the sensor loses it at object edges), and split into
+4-connected components; components
 under ``detector.masks.min_pixels`` (counted at the frame's resolution) are dropped. A component's class
 scores are the mean of its pixels' probabilities over the 30 classes (they sum to at most 1: the rest is
 background). Its mask is brought back to the frame's resolution inside its bounding box, keeping only the
@@ -105,26 +106,32 @@ def prepare(rgb: np.ndarray, depth: np.ndarray, size: tuple[int, int]) -> tuple[
     return np.ascontiguousarray(x, dtype=np.float32), small, f
 
 
-def depth_edges(depth: np.ndarray, jump: float = DEPTH_EDGE) -> np.ndarray:
-    """Pixels (h, w) with a 4-neighbour whose depth differs by more than ``jump`` of the nearer one, or without
-    depth: where instances of one class are cut apart."""
-    edge = depth <= 0
-    for a, b, ea, eb in ((depth[1:], depth[:-1], edge[1:], edge[:-1]),
-                         (depth[:, 1:], depth[:, :-1], edge[:, 1:], edge[:, :-1])):
-        cut = np.abs(a - b) > jump * np.minimum(a, b)
-        ea |= cut
-        eb |= cut
-    return edge
+def depth_cuts(depth: np.ndarray, classes: np.ndarray, jump: float = DEPTH_EDGE) -> np.ndarray:
+    """Pixels (h, w) where instances of one class are cut apart: those without depth, and of two 4-neighbours of
+    the same class whose depths differ by more than ``jump`` of the nearer one, the farther (so the nearer
+    object keeps its outline; an object against the background loses nothing)."""
+    cut = depth <= 0
+    for axis in (0, 1):
+        a, b = [np.take(arr, np.arange(arr.shape[axis] - 1), axis) for arr in (depth, classes)]
+        a2, b2 = [np.take(arr, np.arange(1, arr.shape[axis]), axis) for arr in (depth, classes)]
+        jumps = (b == b2) & (np.abs(a - a2) > jump * np.minimum(a, a2))
+        far_first = jumps & (a > a2)
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (0, 1)
+        cut |= np.pad(far_first, pad)
+        pad[axis] = (1, 0)
+        cut |= np.pad(jumps & ~far_first, pad)
+    return cut
 
 
 def split_instances(probs: np.ndarray, depth: np.ndarray, min_pixels: float) -> list[tuple[tuple[slice, slice],
                                                                                             np.ndarray, np.ndarray]]:
     """Instances of per-pixel class probabilities ``probs`` (``N_OUTPUTS``, h, w; background first) over a
-    depth image (h, w): each class's region of the arg-max, cut at ``depth_edges``, split into 4-connected
+    depth image (h, w): each class's region of the arg-max, cut at ``depth_cuts``, split into 4-connected
     components of at least ``min_pixels`` pixels. Returns, per instance, its bounding box (slices), its mask
     inside the box and its scores over ``OBJECT_CLASSES`` (the mean probabilities over its pixels)."""
     classes = probs.argmax(0)
-    classes[depth_edges(depth)] = 0
+    classes[depth_cuts(depth, classes)] = 0
     instances = []
     for class_id in np.unique(classes):
         if class_id == 0:
@@ -190,23 +197,22 @@ class SegmenterModel:
 
 
 class LearnedMasks:
-    """``learned``: instance segments of the bundled segmenter (or ``detector.weights``) on a frame's RGB-D."""
+    """``learned``: instance segments of the bundled segmenter (or ``detector.weights``; ``model``, when given)
+    on a frame's RGB-D."""
 
-    def __init__(self, config: DetectorSettings):
-        self.model = SegmenterModel.load(config.weights)
+    def __init__(self, config: DetectorSettings, model: SegmenterModel | None = None):
+        self.model = model if model is not None else SegmenterModel.load(config.weights)
         self.min_pixels = config.masks.min_pixels
 
     def check(self, frame: Frame) -> None:
-        """Raise ``InputError`` naming the field unless the frame's RGB and depth share a size that is a whole
-        multiple of the model's resolution."""
+        """Raise ``InputError`` naming the field unless the frame's size is one whole multiple of the model's
+        resolution in both directions (its RGB has the depth's size: ``Frame`` checks that)."""
         w, h = self.model.size
-        rgb, depth = np.asarray(frame.rgb), np.asarray(frame.depth)
-        if depth.ndim != 2 or depth.shape[0] % h or depth.shape[1] % w or depth.shape[0] // h != depth.shape[1] // w:
-            raise InputError(f"frame {frame.index}: depth of shape {depth.shape} is no whole multiple of the "
-                             f"segmenter's {w}x{h} (width x height) input", field="frame.depth")
-        if rgb.shape != (*depth.shape, 3):
-            raise InputError(f"frame {frame.index}: rgb of shape {rgb.shape} does not match depth {depth.shape} "
-                             "(expected (H, W, 3))", field="frame.rgb")
+        rows, cols = frame.depth.shape
+        if rows % h or cols % w or rows // h != cols // w:
+            raise InputError(f"frame {frame.index} is {cols}x{rows}; the learned mask provider's segmenter reads "
+                             f"{w}x{h} and needs a frame of a whole multiple of it ({2 * w}x{2 * h}, "
+                             f"{4 * w}x{4 * h}, ...)", field="depth")
 
     def __call__(self, frame: Frame) -> list[Segment]:
         self.check(frame)
