@@ -165,7 +165,7 @@ def test_unknown_registration_variant_fails_naming_the_options(tmp_path):
 
 def test_lift2d_on_frames_without_masks_fails_naming_the_field_before_registering(tmp_path):
     proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=sparse_keyframes", "max_frames=3", "detector=lift2d",
-                            "detector.mask_provider=renderer"], tmp_path)
+                            "detector.mask_provider=degraded_renderer"], tmp_path)
     assert proc.returncode == 2
     assert "detector.mask_provider" in proc.stderr and "Traceback" not in proc.stderr
     assert json.loads((out / "failure.json").read_text())["status"] == "failed"
@@ -206,7 +206,7 @@ def test_sweep_marks_a_failing_job_finishes_the_others_and_a_rerun_skips_what_fi
     sweep = tmp_path / "sweep"
     args = [sys.executable, "-m", "semmap.cli", "run", "-m", "hydra/launcher=processes", "hydra.launcher.n_jobs=2",
             "scene=tum_fr3_cabinet", "registration=gt", "max_frames=2", "detector=none,lift2d", "record.enabled=false",
-            "detector.mask_provider=renderer", f"hydra.sweep.dir={sweep}", "progress=false"]   # lift2d fails
+            "detector.mask_provider=degraded_renderer", f"hydra.sweep.dir={sweep}", "progress=false"]   # lift2d fails
     first = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr
     assert "sweep finished: 2 of 2 jobs done (1 ok, 1 failed)" in first.stdout + first.stderr

@@ -78,16 +78,17 @@ class DetectorSettings:
     #: box beneath it, is extended down to rest on it (a camera at 0.6 m sees a cup on a 0.66 m table over the
     #: table's edge, never its foot); 0 turns it off. Metres.
     support_gap: float = 0.1
-    #: ``lift2d``: where masks come from (``renderer``; ``tum_yolo``, the TUM cabinet's bundled 2D boxes; or a
-    #: ``module:Class`` path) and how the renderer's are degraded.
-    mask_provider: str = "renderer"
+    #: ``lift2d``: where masks come from (``degraded_renderer``: the renderer's masks, degraded by ``masks``;
+    #: ``learned``: the bundled 2D segmenter on the frames' RGB-D; ``tum_yolo``, the TUM cabinet's bundled 2D
+    #: boxes; or a ``module:Class`` path) and how the renderer's are degraded.
+    mask_provider: str = "degraded_renderer"
     masks: MaskNoiseConfig = field(default_factory=MaskNoiseConfig)
     #: ``lift2d``: a segment joins the object it overlaps most, by at least this fraction of the smaller
     #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
     associate_iou: float = 0.3
     associate_voxel: float = 0.05
-    #: ``geometric``, ``bev``, ``votenet``: path of the weights; ``ensemble``: of its routing (class -> member).
-    #: Empty: the bundled ones.
+    #: ``geometric``, ``bev``, ``votenet``: path of the weights; ``ensemble``: of its routing (class -> member);
+    #: ``lift2d`` with ``mask_provider=learned``: of the segmenter's. Empty: the bundled ones.
     weights: str = ""
     #: ``benchbot``: each object's class probabilities are moved from the class prior the detector was fitted
     #: under (its training rooms') to that of BenchBot's develop ground truths, leaving out the mapped

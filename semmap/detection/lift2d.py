@@ -1,9 +1,12 @@
 """``lift2d``: per-frame 2D instance masks lifted with depth and pose, associated in 3D, fused into objects.
 
 Masks come from a ``MaskProvider``, named by ``detector.mask_provider`` in ``MASK_PROVIDERS``. The default,
-``renderer`` (``RendererMasks``), hands out the renderer's instance masks, degraded as a real 2D segmenter would
-be (``DetectorSettings.masks``: missed masks, eroded or dilated edges, label confusions, a minimum size), and
-forgets the instance ids: association is by geometry alone, as it would be for a real segmenter. ``tum_yolo``
+``degraded_renderer`` (``RendererMasks``), hands out the renderer's instance masks, degraded as a real 2D
+segmenter would be (``DetectorSettings.masks``: missed masks, eroded or dilated edges, label confusions, a
+minimum size), and forgets the instance ids: association is by geometry alone, as it would be for a real
+segmenter. It reads the renderer's masks, so its results measure a simulated segmenter, not a detector.
+``learned`` (``semmap.detection.segmenter.LearnedMasks``) runs the bundled 2D segmenter, trained on renders of
+random rooms, on the frames' RGB-D: it needs no masks, so it runs on a user's own recording. ``tum_yolo``
 (``BoxMasks``) cuts masks out of the 2D detector boxes a recording carries with its frames (``Frame.boxes_2d``:
 the TUM cabinet's YOLO boxes). Providers read only the frames they are given, never a source's files. A user's
 own segmenter plugs in as a ``module:Class`` path (the class is built with the detector config and called once
@@ -21,7 +24,6 @@ from __future__ import annotations
 
 import importlib
 import logging
-from collections.abc import Callable
 from functools import cached_property
 
 import numpy as np
@@ -50,10 +52,10 @@ class RendererMasks:
     def check(self, frame: Frame) -> None:
         """Raise ``InputError`` if ``frame`` has no renderer masks (a real camera's frames)."""
         if frame.instance_ids is None or frame.class_ids is None:
-            raise InputError(f"frame {frame.index} has no instance masks for lift2d's renderer mask provider; "
-                             "use a synthetic scene, a sequence folder with instance/ and class/ masks, or set "
-                             "detector.mask_provider (tum_yolo on frames with 2D boxes: the TUM cabinet)",
-                             field="detector.mask_provider")
+            raise InputError(f"frame {frame.index} has no instance masks for lift2d's degraded_renderer mask "
+                             "provider; use a synthetic scene, a sequence folder with instance/ and class/ masks, or "
+                             "set detector.mask_provider (learned: the bundled 2D segmenter; tum_yolo on frames with "
+                             "2D boxes: the TUM cabinet)", field="detector.mask_provider")
 
     def __call__(self, frame: Frame) -> list[Segment]:
         self.check(frame)
@@ -95,7 +97,7 @@ def erode(mask: np.ndarray, pixels: int) -> np.ndarray:
 
     Written out as four shifted ANDs (ORs) per step because scipy's loop over a general structuring element
     was slower on every crop size timed, and by far on large crops: it was the largest per-frame cost of the
-    renderer's mask provider.
+    degraded renderer's mask provider.
     """
     for _ in range(abs(pixels)):
         out = mask.copy()
@@ -153,19 +155,19 @@ class BoxMasks:
         return segments
 
 
-#: Every named ``detector.mask_provider`` and its class (built with the detector config); any other value is a
-#: ``module:Class`` path.
-MASK_PROVIDERS: dict[str, Callable[[DetectorSettings], MaskProvider]] = {
-    "renderer": RendererMasks,
-    "tum_yolo": BoxMasks,
+#: Every named ``detector.mask_provider`` and where its class lives (``module:Class``, built with the detector
+#: config), imported when the provider is built: ``learned`` loads PyTorch, a run of the others does not. Any
+#: other value is a ``module:Class`` path of its own.
+MASK_PROVIDERS: dict[str, str] = {
+    "degraded_renderer": "semmap.detection.lift2d:RendererMasks",
+    "tum_yolo": "semmap.detection.lift2d:BoxMasks",
+    "learned": "semmap.detection.segmenter:LearnedMasks",
 }
 
 
 def load_provider(spec: str, config: DetectorSettings) -> MaskProvider:
     """The mask provider named by ``spec``: a name in ``MASK_PROVIDERS`` or ``package.module:Class``."""
-    if spec in MASK_PROVIDERS:
-        return MASK_PROVIDERS[spec](config)
-    module, colon, name = spec.partition(":")
+    module, colon, name = MASK_PROVIDERS.get(spec, spec).partition(":")
     if not colon:
         raise InputError(f"unknown mask provider {spec!r}; known: {', '.join(MASK_PROVIDERS)}, or a module:Class "
                          "path", field="detector.mask_provider")

@@ -329,7 +329,7 @@ def test_an_unknown_detector_or_mask_provider_lists_the_known_ones():
     with pytest.raises(InputError, match="known: none, oracle, lift2d, geometric, bev, votenet, ensemble") as err:
         DetectorConfig(name="votenet3000")
     assert err.value.field == "detector.name"
-    with pytest.raises(InputError, match="known: renderer, tum_yolo") as err:
+    with pytest.raises(InputError, match="known: degraded_renderer, tum_yolo, learned") as err:
         DetectorConfig(name="lift2d", mask_provider="yolo")
     assert err.value.field == "detector.mask_provider"
 
