@@ -6,7 +6,8 @@ package loads no PyTorch):
 
 - ``none``: an empty map (mapping-only runs);
 - ``oracle``: the renderer's instance masks fused through the estimated poses (the mapping ceiling);
-- ``lift2d``: 2D masks (the renderer's, degraded, or a user's segmenter) lifted and fused by 3D overlap;
+- ``lift2d``: 2D masks (the renderer's, degraded; the bundled learned segmenter's; or a user's segmenter) lifted
+  and fused by 3D overlap;
 - ``geometric``: planes removed, clusters boxed, classified by a small classifier on shape and colour;
 - ``bev``: a bird's-eye-view grid of height slices and colour into a small 2D CNN with CenterPoint-style heads;
 - ``votenet``: VoteNet (PointNet++ set abstraction, Hough voting, vote-cluster proposals) on the map's points;

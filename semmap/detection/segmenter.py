@@ -99,7 +99,11 @@ def prepare(rgb: np.ndarray, depth: np.ndarray, size: tuple[int, int]) -> tuple[
     of ``size``'s."""
     w, h = size
     f = depth.shape[1] // w
-    colour = rgb.reshape(h, f, w, f, 3).mean(axis=(1, 3), dtype=np.float32) / 255.0 - 0.5
+    total = np.zeros((h, w, 3), np.uint16 if f <= 16 else np.uint32)
+    for i in range(f):          # a sum of f * f strided views: several times faster than a reshaped mean
+        for j in range(f):
+            total += rgb[i::f, j::f]
+    colour = total.astype(np.float32) / (255.0 * f * f) - 0.5
     small = np.ascontiguousarray(depth[f // 2::f, f // 2::f], dtype=np.float32)
     valid = (small > 0).astype(np.float32)
     x = np.concatenate([colour.transpose(2, 0, 1), (small / DEPTH_SCALE - 0.5 * valid)[None], valid[None] - 0.5])
@@ -111,16 +115,12 @@ def depth_cuts(depth: np.ndarray, classes: np.ndarray, jump: float = DEPTH_EDGE)
     the same class whose depths differ by more than ``jump`` of the nearer one, the farther (so the nearer
     object keeps its outline; an object against the background loses nothing)."""
     cut = depth <= 0
-    for axis in (0, 1):
-        a, b = [np.take(arr, np.arange(arr.shape[axis] - 1), axis) for arr in (depth, classes)]
-        a2, b2 = [np.take(arr, np.arange(1, arr.shape[axis]), axis) for arr in (depth, classes)]
-        jumps = (b == b2) & (np.abs(a - a2) > jump * np.minimum(a, a2))
-        far_first = jumps & (a > a2)
-        pad = [(0, 0), (0, 0)]
-        pad[axis] = (0, 1)
-        cut |= np.pad(far_first, pad)
-        pad[axis] = (1, 0)
-        cut |= np.pad(jumps & ~far_first, pad)
+    for one, other in (((slice(None, -1), slice(None)), (slice(1, None), slice(None))),
+                       ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
+        a, b = depth[one], depth[other]       # each pixel and its neighbour below (to its right)
+        jumps = (classes[one] == classes[other]) & (np.abs(a - b) > jump * np.minimum(a, b))
+        cut[one] |= jumps & (a > b)
+        cut[other] |= jumps & (b >= a)
     return cut
 
 
