@@ -1,7 +1,8 @@
 """``learned``: a small learned 2D segmenter as ``lift2d``'s mask provider, for frames without renderer masks.
 
-The network (``SegmenterNet``) is a compact encoder-decoder (a U-Net with a stride-2 stem: conv-BN-ReLU blocks
-at 1/2, 1/4, 1/8 and 1/16 of its input, skips concatenated back up to 1/2, logits upsampled to the input) over
+The network (``SegmenterNet``) is a compact encoder-decoder (a U-Net whose every level halves the resolution,
+the first included: two conv-BN-ReLU blocks per level at 1/2, 1/4, ... of its input, skips concatenated back up
+to 1/2, logits upsampled to the input) over
 RGB, depth and a valid-depth channel at a reduced resolution (``SegmenterModel.size``, stored with the
 weights). It predicts, per pixel, a probability over background (walls, floor, clutter, nothing) and the 30
 ``OBJECT_CLASSES``. A frame is brought to that resolution by ``prepare``: colour averaged over each block of
@@ -66,9 +67,9 @@ def block(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
 
 
 class SegmenterNet(nn.Module):
-    """RGB-D (``IN_CHANNELS``, H, W) -> per-pixel logits (``N_OUTPUTS``, H, W)."""
+    """RGB-D (``IN_CHANNELS``, H, W) -> per-pixel logits (``N_OUTPUTS``, H, W); ``widths``: channels per level."""
 
-    def __init__(self, widths: tuple[int, ...] = (24, 32, 48, 64)):
+    def __init__(self, widths: tuple[int, ...]):
         super().__init__()
         self.widths = tuple(widths)
         self.down = nn.ModuleList()

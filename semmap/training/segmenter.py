@@ -6,8 +6,8 @@ them), every ``frame_step``-th frame, and brought to the network's resolution by
 ``semmap.detection.segmenter.prepare`` (what inference does to a 640x480 frame). The label of a pixel is the
 renderer's class mask at the pixel the depth was read from: 0 for background (walls, floor, supports, clutter,
 nothing), else 1 + the class's index in ``OBJECT_CLASSES``. Each room's frames are cached as
-``<cache>/random_<layout_key>_<seed>_<w>x<h>_step<n>.npz`` (colour, depth, labels), keyed by everything that
-changes them, so a rerun only retrains.
+``<cache>/random_<layout_key>_<seed>_<w>x<h>_step<n>.npz`` (colour, depth, labels), keyed by the layouts, the
+seed, the resolution and the frame step (the sensor is always ``HALF_SENSOR``), so a rerun only retrains.
 
 Training: per-pixel cross-entropy weighted by ``1 / sqrt`` of each class's pixel share in the training frames
 (capped at ``max_weight`` times background's: small objects cover few pixels), Adam with a cosine schedule,
