@@ -1,17 +1,24 @@
 """The learned mask provider: its network's shapes, the instance split by depth, its refusal of frames it cannot
-read."""
+read, and lift2d with it on a sequence folder that has no renderer masks (a user's own recording)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
-from semmap.detection import DetectorConfig
+from semmap.detection import DetectorConfig, make_detector
 from semmap.detection.base import OBJECT_CLASSES
 from semmap.detection.segmenter import (IN_CHANNELS, N_OUTPUTS, LearnedMasks, SegmenterModel, SegmenterNet,
                                         prepare, split_instances)
 from semmap.errors import InputError
+from semmap.mapping import WorldMap
+from semmap.sources import open_source
+from semmap.sources.sequence import SequenceWriter, load_sequence
+from semmap.sources.spec import SceneSpec
+from semmap.sources.synthetic.render import SensorConfig
 from semmap.types import Frame, Intrinsics
 
 CHAIR = 1 + OBJECT_CLASSES.index("chair")
@@ -124,3 +131,27 @@ def test_the_provider_refuses_a_frame_that_is_no_multiple_of_its_resolution_nami
 def test_learned_is_a_mask_provider_the_config_accepts():
     assert DetectorConfig(name="lift2d", mask_provider="learned").mask_provider == "learned"
     assert DetectorConfig(name="lift2d").mask_provider == "degraded_renderer"
+
+
+def test_lift2d_with_the_learned_provider_runs_on_a_sequence_folder_without_masks(tmp_path):
+    """A user's recording: a folder with RGB, depth and poses only. It loads, lift2d checks and observes its
+    frames with the bundled segmenter, and detects; the degraded renderer provider refuses it."""
+    source = open_source(SceneSpec(name="random_5000", kind="random", layout_seed=5000),
+                         sensor=SensorConfig(width=320, height=240, fx=262.5, fy=262.5, cx=159.5, cy=119.5),
+                         seed=0, max_frames=4)
+    writer = SequenceWriter(tmp_path / "recording", source.frame(0).intrinsics)
+    for frame in source:
+        writer.add(replace(frame, instance_ids=None, class_ids=None, pose_odom=None))
+    folder = load_sequence(writer.close())
+    assert not folder.has_masks and not (tmp_path / "recording" / "class").exists()
+    frames = list(folder)
+    detector = make_detector(DetectorConfig(name="lift2d", mask_provider="learned", min_observations=1))
+    detector.check(frames[0])
+    segments = detector.provider(frames[0])
+    assert all(s.scores.sum() <= 1 + 1e-6 for s in segments)
+    for frame in frames:
+        detector.observe(frame, frame.pose_gt)
+    result = detector.detect(WorldMap())
+    assert result.label_probs.shape[1] == len(OBJECT_CLASSES) + 1
+    with pytest.raises(InputError, match="degraded_renderer"):
+        make_detector(DetectorConfig(name="lift2d")).check(frames[0])
