@@ -4,8 +4,8 @@
 the held-out random rooms (the frames ``semmap.training.segmenter`` caches; the seeds of the weights' card) and
 times the provider (network pass, instance split, masks) on 640x480 frames of the first held-out room on one
 thread (the machine's load average, taken when the timing ends, goes beside it: other jobs slow it). It writes
-``reports/segmenter/per_class_iou.csv``, ``summary.csv`` and ``inference.csv`` (``--out`` for elsewhere), the
-tables of ``reports/segmenter.md``.
+``reports/segmenter/per_class_iou.csv``, ``summary.csv`` and ``inference.csv`` (``--out`` for elsewhere), and
+the weights' training history from their card (``history.csv``): the tables of ``reports/segmenter.md``.
 """
 
 from __future__ import annotations
@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
                    "background IoU": held["background_iou"], "pixel accuracy": held["pixel_accuracy"],
                    "commit": commit}]).to_csv(args.out / "summary.csv", index=False)
     load = os.getloadavg()[0]
+    history = pd.DataFrame(card["validation"]["history"]).rename(
+        columns={"loss": "training loss", "val_miou": "validation mIoU", "seconds": "seconds"})
+    history.to_csv(args.out / "history.csv", index=False)
     pd.DataFrame([{**timing, "load average (1 min, 2 cores)": round(load, 2), "commit": commit}]).to_csv(
         args.out / "inference.csv", index=False)
     log.info("held-out mIoU %.4f; provider %.1f ms per frame (median), %.1f ms at most", held["miou"],
