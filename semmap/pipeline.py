@@ -179,6 +179,8 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     write_tum_trajectory(out / cfg.output.trajectory_est, estimated, header=f"{cfg.registration.method} estimate")
     metrics: dict[str, Any] = {"status": "ok", "scene": cfg.scene.name, "registration": cfg.registration.method,
                                "detector": cfg.detector.name, "n_frames": source.n_frames}
+    if detector.masks is not None:
+        metrics["masks"] = detector.masks
     truth = registered.truth()
     if truth is not None:
         write_tum_trajectory(out / cfg.output.trajectory_gt, truth, header="ground truth")
@@ -356,8 +358,9 @@ def _log_results(rec, cfg: PipelineConfig, world: WorldMap, estimated: Trajector
 
 def _log_summary(cfg: PipelineConfig, metrics: dict[str, Any], out: Path) -> None:
     stages = ", ".join(f"{k} {v:.1f} s" for k, v in metrics["seconds"].items())
-    log.info("%s / %s / %s: %d frames at %.1f frames/s; %d registration failures (%d jumps, %d frames not fused); "
-             "ATE %s m; OMQ %s (%s objects)", cfg.scene.name, cfg.registration.method, cfg.detector.name,
+    masks = f" ({metrics['masks']} masks)" if "masks" in metrics else ""
+    log.info("%s / %s / %s%s: %d frames at %.1f frames/s; %d registration failures (%d jumps, %d frames not fused); "
+             "ATE %s m; OMQ %s (%s objects)", cfg.scene.name, cfg.registration.method, cfg.detector.name, masks,
              metrics["n_frames"], metrics["frames_per_s"], metrics["registration_failures"],
              metrics["registration_jumps"], metrics["frames_not_fused"], _fmt(metrics.get("ate_rmse_m")),
              _fmt(metrics.get("omq")), metrics["n_objects"])

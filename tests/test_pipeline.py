@@ -40,6 +40,8 @@ def test_run_on_a_twin_writes_config_metrics_trajectories_and_map(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert METRICS <= set(metrics) and metrics["n_frames"] == 6
     assert metrics["ate_rmse_m"] < 0.1
+    assert metrics["masks"] == "degraded_renderer"   # lift2d says which masks it lifted
+    assert "lift2d (degraded_renderer masks): 6 frames" in proc.stderr + proc.stdout
     assert (out / ".hydra" / "config.yaml").exists() and (out / "registration.csv").exists()
     assert len(read_tum_trajectory(out / "trajectory_est.txt")) == 6
     assert len(read_tum_trajectory(out / "trajectory_gt.txt")) == 6
@@ -133,6 +135,7 @@ def test_run_recording_holds_the_fixed_entity_tree_with_one_box_per_object(tmp_p
                            tmp_path)
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["masks"] == "renderer"
     chunks = read_recording(out / "recording.rrd")
     for entity in ("world/camera", "world/camera/image/rgb", "world/camera/image/depth", "world/map",
                    "world/trajectory/estimated", "world/trajectory/ground_truth", "world/objects/predicted",
@@ -154,6 +157,7 @@ def test_run_on_the_real_tum_cabinet(tmp_path):
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["n_frames"] == 3 and metrics["ate_rmse_m"] == pytest.approx(0.0, abs=1e-9)
+    assert "masks" not in metrics   # no detector, no masks
     assert len(o3d.io.read_triangle_mesh(str(out / "mesh.ply")).vertices) > 100
 
 

@@ -138,6 +138,12 @@ class Detector:
     def __init__(self, config: DetectorSettings):
         self.config = config
 
+    @property
+    def masks(self) -> str | None:
+        """Where its 2D masks come from, for ``metrics.json`` and the run's summary line (a configurable
+        provider's name, ``renderer`` for a detector that reads the renderer's own); None: it reads none."""
+        return "renderer" if self.needs_renderer_masks else None
+
     @cached_property
     def fitted_prior(self) -> dict | None:
         """The class prior its probabilities were fitted under (a card's ``class_prior``; ``finalise`` moves them

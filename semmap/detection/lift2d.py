@@ -189,6 +189,11 @@ class Lift2dDetector(Detector):
         self._objects: list[FusedObject] = []
         self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
 
+    @property
+    def masks(self) -> str:
+        """``detector.mask_provider``: a simulated segmenter (``degraded_renderer``) and a learned one differ."""
+        return self.config.mask_provider
+
     @cached_property
     def fitted_prior(self) -> dict | None:
         """Its labels were fitted with its calibration: the prior is its calibration card's."""
