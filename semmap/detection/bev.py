@@ -51,6 +51,7 @@ from torch import nn
 
 from semmap.boxes import box_overlaps
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
+from semmap.detection.models import save_weights
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)
@@ -367,10 +368,7 @@ class BevModel:
                 "threshold": float(self.threshold), "flips": bool(self.flips), "provenance": dict(self.provenance)}
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        torch.save(self.state(), tmp)
-        tmp.replace(path)
+        save_weights(self.state(), path)
 
     @classmethod
     def from_state(cls, state: dict) -> "BevModel":

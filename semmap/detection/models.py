@@ -77,6 +77,17 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def save_weights(state: dict, path: str | Path) -> None:
+    """A model's ``state`` saved by ``torch.save`` under a temporary name and renamed into place, so that a reader
+    never finds half a file."""
+    import torch   # only where weights are saved: importing this module must not load PyTorch
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+
+
 def write_card(path: str | Path, name: str, **fields) -> Path:
     """Write the card of the model file ``path`` (named ``name``) beside it: ``fields`` hold the rest of
     ``REQUIRED_FIELDS`` (and any others, such as ``notes``); the file's name and sha256 are taken from it."""

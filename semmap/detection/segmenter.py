@@ -40,7 +40,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings
-from semmap.detection.models import bundled_file
+from semmap.detection.models import bundled_file, save_weights
 from semmap.detection.segments import Segment
 from semmap.errors import InputError
 from semmap.types import Frame
@@ -165,10 +165,7 @@ class SegmenterModel:
                 "in_channels": IN_CHANNELS, "depth_scale": DEPTH_SCALE, "provenance": self.provenance or {}}
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        torch.save(self.state(), tmp)
-        tmp.replace(path)
+        save_weights(self.state(), path)
 
     @classmethod
     def from_state(cls, state: dict) -> SegmenterModel:

@@ -53,6 +53,7 @@ import torch
 from torch import nn
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
+from semmap.detection.models import save_weights
 from semmap.detection.bev import BevCalibration, Detections, nms_3d
 from semmap.detection.geometric import find_structure
 from semmap.types import ObjectMap
@@ -348,10 +349,7 @@ class VoteNetModel:
                 "threshold": float(self.threshold), "provenance": dict(self.provenance)}
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        torch.save(self.state(), tmp)
-        tmp.replace(path)
+        save_weights(self.state(), path)
 
     @classmethod
     def from_state(cls, state: dict) -> "VoteNetModel":
