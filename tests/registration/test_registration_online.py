@@ -149,6 +149,30 @@ def test_a_badly_conditioned_keyframe_looks_for_no_loops(frames):
     assert registrar.loop_closures == 0
 
 
+def _return_to_first_view(registrar, frames):
+    """The spin's return to its first view: the keyframe pair (new, old) at least 20 frames apart that is closest
+    in truth, and the true pose of the new one in the old one's frame."""
+    from semmap.registration.base import pose_difference
+
+    keyframes = registrar._keyframes
+
+    def truth(a, b):
+        return np.linalg.inv(frames[keyframes[b].frame].pose_gt) @ frames[keyframes[a].frame].pose_gt
+
+    pairs = [(a, b) for a in range(len(keyframes)) for b in range(a) if keyframes[a].frame - keyframes[b].frame >= 20]
+    a, b = min(pairs, key=lambda p: sum(pose_difference(np.eye(4), truth(*p))))
+    return a, b, truth(a, b)
+
+
+def _off(turn_deg: float, shift) -> np.ndarray:
+    """A motion by ``turn_deg`` about z and by ``shift``: how far a loop's estimate is from the truth."""
+    turn = np.radians(turn_deg)
+    off = np.eye(4)
+    off[:3, :3] = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0, 0, 1]])
+    off[:3, 3] = shift
+    return off
+
+
 def test_a_submap_pulls_in_a_loop_estimate_many_centimetres_off(frames):
     """The coarse-to-fine check against a keyframe's submap closes a loop whose estimate is 12 cm and 3 degrees
     off, which the fine check against the keyframe alone, within the fixed correction bound, refuses."""
@@ -156,21 +180,11 @@ def test_a_submap_pulls_in_a_loop_estimate_many_centimetres_off(frames):
 
     wide, _ = run(frames, loop_min_gap=20, loop_leaves=[4.0, 1.5], loop_submap_keyframes=2)
     narrow, _ = run(frames, loop_min_gap=20)
-    keyframes = wide._keyframes
-
-    def truth(a, b):
-        return np.linalg.inv(frames[keyframes[b].frame].pose_gt) @ frames[keyframes[a].frame].pose_gt
-
-    # the spin's return to its first view: the keyframe pair at least 20 frames apart that is closest in truth
-    pairs = [(a, b) for a in range(len(keyframes)) for b in range(a) if keyframes[a].frame - keyframes[b].frame >= 20]
-    a, b = min(pairs, key=lambda p: sum(pose_difference(np.eye(4), truth(*p))))
-    off = np.eye(4)
-    off[:3, :3] = np.array([[np.cos(0.05), -np.sin(0.05), 0.0], [np.sin(0.05), np.cos(0.05), 0.0], [0, 0, 1]])
-    off[:3, 3] = [0.08, 0.0, 0.09]
-    estimate = truth(a, b) @ off
-    verified = wide._verify_loop(b, keyframes[a], estimate, drift=0.2)
+    a, b, truth = _return_to_first_view(wide, frames)
+    estimate = truth @ _off(np.degrees(0.05), [0.08, 0.0, 0.09])
+    verified = wide._verify_loop(b, wide._keyframes[a], estimate, drift=0.2)
     assert verified is not None
-    moved_m, moved_deg = pose_difference(verified[0], truth(a, b))
+    moved_m, moved_deg = pose_difference(verified[0], truth)
     assert moved_m < 0.01 and moved_deg < 0.5
     assert narrow._verify_loop(b, narrow._keyframes[a], estimate, drift=0.0) is None
 
@@ -185,20 +199,10 @@ def test_global_registration_closes_a_wide_loop_whose_estimate_is_too_far_off_fo
     o3d.utility.random.seed(0)
     with_fgr, _ = run(frames, loop_min_gap=20, loop_global=True)
     without, _ = run(frames, loop_min_gap=20, loop_global=False)
-    keyframes = with_fgr._keyframes
-
-    def truth(a, b):
-        return np.linalg.inv(frames[keyframes[b].frame].pose_gt) @ frames[keyframes[a].frame].pose_gt
-
-    pairs = [(a, b) for a in range(len(keyframes)) for b in range(a) if keyframes[a].frame - keyframes[b].frame >= 20]
-    a, b = min(pairs, key=lambda p: sum(pose_difference(np.eye(4), truth(*p))))
-    turn = np.radians(8.0)
-    off = np.eye(4)
-    off[:3, :3] = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0, 0, 1]])
-    off[:3, 3] = [0.5, 0.0, 0.5]
-    estimate = truth(a, b) @ off
+    a, b, truth = _return_to_first_view(with_fgr, frames)
+    estimate = truth @ _off(8.0, [0.5, 0.0, 0.5])
     assert without._verify_loop(b, without._keyframes[a], estimate, drift=0.8) is None
-    verified = with_fgr._verify_loop(b, keyframes[a], estimate, drift=0.8)
+    verified = with_fgr._verify_loop(b, with_fgr._keyframes[a], estimate, drift=0.8)
     assert verified is not None
-    moved_m, moved_deg = pose_difference(verified[0], truth(a, b))
+    moved_m, moved_deg = pose_difference(verified[0], truth)
     assert moved_m < 0.01 and moved_deg < 0.5
