@@ -37,11 +37,11 @@ def voxel_keys(points: np.ndarray, voxel: float) -> np.ndarray:
 
 def voxel_sums(keys: np.ndarray, values: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per distinct key (sorted): the sums of ``values``' rows and of ``counts``."""
-    order = np.argsort(keys, kind="stable")
-    keys = keys[order]
-    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]]) if len(keys) else np.zeros(0, int)
     if not len(keys):
         return keys, values[:0], counts[:0]
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
+    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
     return keys[starts], np.add.reduceat(values[order], starts, axis=0), np.add.reduceat(counts[order], starts)
 
 

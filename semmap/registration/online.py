@@ -329,8 +329,8 @@ class Online(Registrar):
     def _global_start(self, j: int, new: _Keyframe, estimate: np.ndarray, drift: float) -> np.ndarray | None:
         """FGR of keyframe ``new`` onto keyframe ``j``'s submap: a start for VGICP that does not rely on the
         estimate, if it lands within the loop's correction bounds; else None."""
-        source_cloud, source_features = self._features(new, submap=False)
-        target_cloud, target_features = self._features(self._keyframes[j], submap=True)
+        source_cloud, source_features = self._features(self._keyframes.index(new), submap=False)
+        target_cloud, target_features = self._features(j, submap=True)
         if min(len(source_cloud.points), len(target_cloud.points)) < MIN_POINTS:
             return None
         voxel = self.config.fgr.voxel_scale * self.config.clouds.voxel_size
@@ -338,12 +338,12 @@ class Online(Registrar):
                     target_features)
         return start if start is not None and self._within_bounds(estimate, start, drift, True) else None
 
-    def _features(self, keyframe: _Keyframe, submap: bool) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
-        """FGR's cloud (in the keyframe's frame, at ``fgr.voxel_scale`` voxels, with normals) and its FPFH: of
+    def _features(self, j: int, submap: bool) -> tuple[o3d.geometry.PointCloud, reg.Feature]:
+        """FGR's cloud (in keyframe ``j``'s frame, at ``fgr.voxel_scale`` voxels, with normals) and its FPFH: of
         the keyframe's observation, or of its wide check's submap; made once (a submap's until the graph moves)."""
+        keyframe = self._keyframes[j]
         if submap not in keyframe.features:
             voxel = self.config.fgr.voxel_scale * self.config.clouds.voxel_size
-            j = self._keyframes.index(keyframe)
             reach = self.online.loop_submap_keyframes if submap else 0
             to_keyframe = np.linalg.inv(keyframe.pose)
             cloud = o3d.geometry.PointCloud()
