@@ -155,8 +155,9 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
         if trusted:   # a guessed pose (registration lost, no odometry) would corrupt the map
             with clock("mapping"):
                 world.integrate(frame, pose)
-            with clock("detection"):
-                detector.observe(frame, pose)
+            if detector.observes(frame):
+                with clock("detection"):
+                    detector.observe(frame, pose)
         if rec is not None:
             with clock("recording"):
                 record.log_frame(rec, frame, pose, cfg.record)

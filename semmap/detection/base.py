@@ -72,6 +72,9 @@ class DetectorSettings:
     bound_percentile: float = 1.0
     #: Only every stride-th pixel row and column is lifted (``oracle``, ``lift2d``).
     stride: int = 2
+    #: ``oracle``, ``lift2d``: only every k-th frame (by its index in the sequence) is observed, the rest are
+    #: fused into the map but not segmented; 1 observes every frame. ``min_observations`` counts observed frames.
+    every: int = 1
     #: Pixels beyond this depth are not lifted, metres.
     max_depth: float = 5.0
     #: ``oracle``, ``lift2d``: a box whose bottom is at most this far above the floor, or above the top of a
@@ -118,6 +121,8 @@ class DetectorSettings:
             raise ValueError(f"detector.class_prior must be one of {CLASS_PRIORS}, got {self.class_prior!r}")
         if not self.support_gap >= 0:
             raise ValueError(f"detector.support_gap must be >= 0 metres, got {self.support_gap!r}")
+        if not (isinstance(self.every, int) and self.every >= 1):
+            raise ValueError(f"detector.every must be a whole number of frames >= 1, got {self.every!r}")
 
 
 class Detector:
@@ -171,6 +176,10 @@ class Detector:
         """Raise ``InputError`` if this detector cannot read the scene's frames (``frame`` is its first). The
         pipeline calls it before registering anything, so a misconfigured run fails in seconds, not after a
         registration that may take many minutes."""
+
+    def observes(self, frame: Frame) -> bool:
+        """Whether ``observe`` should see ``frame``: every ``detector.every``-th frame of the sequence."""
+        return frame.index % self.config.every == 0
 
     def observe(self, frame: Frame, pose: np.ndarray) -> None:
         """See one frame at its estimated pose (T_world_camera). Map-only detectors ignore it."""

@@ -37,7 +37,8 @@ def twin():
 def detect(config: DetectorConfig, frames, pose_of=lambda f: f.pose_gt, world=None):
     detector = make_detector(config)
     for frame in frames:
-        detector.observe(frame, pose_of(frame))
+        if detector.observes(frame):   # as the pipeline asks
+            detector.observe(frame, pose_of(frame))
     return detector.detect(WorldMap() if world is None else world)
 
 
@@ -51,6 +52,22 @@ def scores_for(*classes):
     for i, c in enumerate(classes):
         scores[i, OBJECT_CLASSES.index(c)] = 1.0
     return scores
+
+
+def test_every_kth_frame_observed_is_the_sequence_thinned_to_those_frames(twin):
+    frames, _ = twin
+    thinned = detect(DetectorConfig(name="oracle", every=3), frames)
+    subset = detect(DetectorConfig(name="oracle"), [f for f in frames if f.index % 3 == 0])
+    everything = detect(DetectorConfig(name="oracle"), frames)
+    assert len(thinned) and np.array_equal(thinned.centroids, subset.centroids)
+    assert np.array_equal(thinned.label_probs, subset.label_probs)
+    assert not np.array_equal(thinned.centroids, everything.centroids) or len(thinned) != len(everything)
+
+
+@pytest.mark.parametrize("every", [0, -2, 1.5])
+def test_every_must_be_a_whole_number_of_frames(every):
+    with pytest.raises(ValueError, match="detector.every"):
+        DetectorConfig(name="lift2d", every=every)
 
 
 def test_class_restriction_drops_objects_of_unknown_classes():
