@@ -160,6 +160,10 @@ class ObjectMap:
     in the world frame, axis-aligned unless ``yaws[i]`` is set (OMQ ignores yaw, as the official code does);
     ``label_probs[i]`` is a distribution over ``class_list`` (rows may sum to less than 1: the rest is
     background).
+
+    A scene change detection map (BenchBot's ``object_map_with_states``) also says what happened to each object
+    between the two scenes: ``state_probs[i]`` is a distribution over ``state_list`` (names among ``added``,
+    ``removed``, ``unchanged``, in the order the results file lists them). A semantic SLAM map has neither.
     """
 
     class_list: tuple[str, ...]
@@ -167,6 +171,8 @@ class ObjectMap:
     extents: np.ndarray
     label_probs: np.ndarray
     yaws: np.ndarray | None = None
+    state_list: tuple[str, ...] | None = None
+    state_probs: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "class_list", tuple(self.class_list))
@@ -186,14 +192,35 @@ class ObjectMap:
         if not np.all(np.isfinite(self.label_probs)) or np.any(self.label_probs < 0):
             bad = int(np.flatnonzero(~np.isfinite(self.label_probs).all(1) | (self.label_probs < 0).any(1))[0])
             raise InputError("label probabilities must be finite and non-negative", field=f"objects[{bad}].label_probs")
+        if (self.state_list is None) != (self.state_probs is None):
+            raise InputError("state_list and state_probs go together: give both or neither",
+                             field="state_list" if self.state_list is None else "state_probs")
+        if self.state_list is not None:
+            object.__setattr__(self, "state_list", tuple(self.state_list))
+            if not self.state_list:
+                raise InputError("state_list must not be empty", field="state_list")
+            states = np.reshape(self.state_probs, (0, len(self.state_list))) if n == 0 else self.state_probs
+            object.__setattr__(self, "state_probs", _as_array(states, (n, len(self.state_list)), "state_probs"))
+            if not np.all(np.isfinite(self.state_probs)) or np.any(self.state_probs < 0):
+                bad = int(np.flatnonzero(~np.isfinite(self.state_probs).all(1) | (self.state_probs < 0).any(1))[0])
+                raise InputError("state probabilities must be finite and non-negative",
+                                 field=f"objects[{bad}].state_probs")
 
     def __len__(self) -> int:
         return len(self.centroids)
 
+    @property
+    def has_states(self) -> bool:
+        """Whether the map says what changed (scene change detection) rather than only what is there."""
+        return self.state_list is not None
+
     @classmethod
-    def empty(cls, class_list: tuple[str, ...] | list[str]) -> "ObjectMap":
-        """A map with no objects over ``class_list``."""
-        return cls(tuple(class_list), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(class_list))))
+    def empty(cls, class_list: tuple[str, ...] | list[str],
+              state_list: tuple[str, ...] | list[str] | None = None) -> "ObjectMap":
+        """A map with no objects over ``class_list`` (and ``state_list``, for scene change detection)."""
+        states = None if state_list is None else np.zeros((0, len(state_list)))
+        return cls(tuple(class_list), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, len(class_list))),
+                   state_list=None if state_list is None else tuple(state_list), state_probs=states)
 
 
 @dataclass(frozen=True)
@@ -217,6 +244,11 @@ class GroundTruthMap:
     ``synonyms`` maps alternative class names to canonical ones (``sofa`` -> ``couch``); ``isgroup`` marks
     objects that stand for a group (book stacks), which OMQ treats specially. ``path`` is the file it was
     read from, for error messages.
+
+    ``object_details`` keeps each object's dict as the file holds it (empty for a map built in code), the way
+    ``Environment.details`` keeps the environment's: scene change detection finds the changed objects by
+    comparing these dicts whole, as the official code does, and a parsed field alone cannot tell a missing
+    ``isgroup`` or ``ID_name`` from a given one. While kept, they must describe the same objects as the fields.
     """
 
     environment: Environment
@@ -230,6 +262,7 @@ class GroundTruthMap:
     start_pose: np.ndarray | None = None
     trajectory_poses: np.ndarray | None = None
     path: Path | None = field(default=None, compare=False)
+    object_details: tuple[dict[str, Any], ...] = field(default=(), compare=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.classes)
@@ -241,6 +274,22 @@ class GroundTruthMap:
         if len(self.ids) != n:
             raise InputError(f"expected {n} ids, got {len(self.ids)}", field="ID_name")
         _check_boxes(self.centroids, self.extents)
+        object.__setattr__(self, "object_details", tuple(self.object_details))
+        if self.object_details:
+            self._check_details()
+
+    def _check_details(self) -> None:
+        """Raise ValueError unless ``object_details`` describe the objects of the fields (a programming error:
+        e.g. ``dataclasses.replace`` of the boxes that kept the old dicts)."""
+        if len(self.object_details) != len(self):
+            raise ValueError(f"{len(self.object_details)} object_details for {len(self)} objects")
+        for i, d in enumerate(self.object_details):
+            same = (d.get("class") == self.classes[i] and bool(d.get("isgroup", False)) == self.isgroup[i]
+                    and np.array_equal(np.asarray(d.get("centroid"), dtype=float), self.centroids[i])
+                    and np.array_equal(np.asarray(d.get("extent"), dtype=float), self.extents[i]))
+            if not same:
+                raise ValueError(f"object_details[{i}] does not describe object {i}; drop object_details (=()) "
+                                 "when changing the objects")
 
     def __len__(self) -> int:
         return len(self.classes)

@@ -35,6 +35,16 @@ def results_doc(objects: list[dict], env=("miniroom", 1), class_list=DEFAULT_CLA
     }
 
 
+def scd_results_doc(objects: list[dict], envs=(("testroom", 1), ("testroom", 2)), class_list=DEFAULT_CLASS_LIST,
+                    state_list=("added", "removed", "unchanged")) -> dict:
+    """A minimal valid scene change detection (``object_map_with_states``) results document."""
+    return {
+        "task_details": {"name": "scd:passive:ground_truth", "results_format": "object_map_with_states"},
+        "environment_details": [{"name": name, "variant": variant} for name, variant in envs],
+        "results": {"class_list": list(class_list), "state_list": list(state_list), "objects": objects},
+    }
+
+
 def gt_doc(objects: list[dict], env=("testroom", 1), synonyms=None) -> dict:
     """A minimal valid ground-truth document."""
     gt = {"class_list": list(DEFAULT_CLASS_LIST), "objects": objects}

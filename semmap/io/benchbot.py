@@ -1,4 +1,5 @@
-"""BenchBot's object-map JSON formats: ground truth (``object_map_ground_truth``) and results (``object_map``).
+"""BenchBot's object-map JSON formats: ground truth (``object_map_ground_truth``) and results (``object_map``
+for semantic SLAM, ``object_map_with_states`` for scene change detection).
 
 Readers check what the official validator checks (and a little more: finite numbers, non-negative extents)
 and raise ``InputError`` naming the file and the field, e.g.
@@ -27,6 +28,15 @@ from semmap.types import Environment, GroundTruthMap, ObjectMap
 
 GROUND_TRUTH_FORMAT = "object_map_ground_truth"
 RESULTS_FORMAT = "object_map"
+#: The scene change detection results format: an ``object_map`` whose objects also carry ``state_probs``.
+RESULTS_FORMAT_WITH_STATES = "object_map_with_states"
+
+#: The states a scene change detection proposal can be in, in the official order (formats_object_map's
+#: DEFAULT_STATES; the official scorer indexes ``state_probs`` in this order, spec §5).
+STATE_LIST: tuple[str, ...] = ("added", "removed", "unchanged")
+
+#: Scene change detection compares two scenes of one environment (BenchBot's ``scene_count: 2``).
+SCENE_COUNT = 2
 
 #: formats_object_map's DEFAULT_CLASS_LIST: the 30 RVSU classes, then background (spec §6.3).
 DEFAULT_CLASS_LIST: tuple[str, ...] = (
@@ -90,6 +100,12 @@ DEFAULT_TASK: dict[str, Any] = {
     "results_format": RESULTS_FORMAT,
 }
 
+#: The task a scene change detection results file claims when the caller names none.
+DEFAULT_SCD_TASK: dict[str, Any] = {
+    **DEFAULT_TASK, "name": "scd:passive:ground_truth", "results_format": RESULTS_FORMAT_WITH_STATES,
+    "scene_count": SCENE_COUNT,
+}
+
 
 @dataclass(frozen=True)
 class ResultsFile:
@@ -102,8 +118,18 @@ class ResultsFile:
 
     @property
     def environments(self) -> list[Environment]:
-        """The environments named in ``environment_details`` (one for semantic SLAM)."""
+        """The environments named in ``environment_details`` (one for semantic SLAM, two for SCD)."""
         return [Environment(str(e["name"]), int(e.get("variant", 1)), e) for e in self.environment_details]
+
+    @property
+    def results_format(self) -> str:
+        """``task_details.results_format``: ``object_map`` (semantic SLAM) or ``object_map_with_states`` (SCD)."""
+        return str(self.task_details["results_format"])
+
+    @property
+    def is_scene_change(self) -> bool:
+        """Whether this is a scene change detection file, scored on the changes between its two scenes."""
+        return self.results_format == RESULTS_FORMAT_WITH_STATES
 
 
 def bundled_ground_truth_dir() -> Path:
@@ -250,7 +276,7 @@ def parse_ground_truth(data: Any, path: str | Path | None = None) -> GroundTruth
         return GroundTruthMap(env, tuple(class_list), dict(synonyms), tuple(classes),
                               np.array(centroids).reshape(-1, 3), np.array(extents).reshape(-1, 3),
                               np.array(isgroup, dtype=bool), tuple(ids), start_pose, trajectory,
-                              None if path is None else Path(path))
+                              None if path is None else Path(path), tuple(objects))
     except InputError as err:
         raise err.with_context(path=path) from None
 
@@ -263,39 +289,55 @@ def load_ground_truth(path: str | Path) -> GroundTruthMap:
 def parse_results(data: Any, path: str | Path | None = None) -> ResultsFile:
     """Check and convert a parsed results JSON document, as the official ``Validator`` does.
 
-    Required: ``task_details.name``, ``task_details.results_format`` (only ``object_map``: scene change
-    detection is not supported), ``environment_details`` (a non-empty list, all of one environment name),
-    ``results.class_list`` (non-empty strings) and ``results.objects``, each with ``label_probs``
-    (len(class_list) numbers), ``centroid`` and ``extent`` (3 numbers each). Stricter than the official
-    validator: numbers must be finite, extents and probabilities non-negative, and no environment may be
-    listed twice (the official tool accepts a repeat and scores only the first GT, so a repeat is most
-    likely a copy-paste mistake, e.g. a scene change detection file whose second variant was not edited).
+    Required: ``task_details.name``, ``task_details.results_format`` (``object_map``, or
+    ``object_map_with_states`` for scene change detection), ``environment_details`` (a non-empty list, all of
+    one environment name), ``results.class_list`` (non-empty strings) and ``results.objects``, each with
+    ``label_probs`` (len(class_list) numbers), ``centroid`` and ``extent`` (3 numbers each). A with-states file
+    also needs ``results.state_list`` and per object ``state_probs`` (see ``_parse_states``).
+
+    Stricter than the official validator: numbers must be finite, extents and probabilities non-negative, and
+    no environment may be listed twice (the official tool accepts a repeat and scores only the first GT, so a
+    repeat is most likely a copy-paste mistake, e.g. a scene change detection file whose second variant was not
+    edited). An ``object_map`` file that carries a ``state_list`` is rejected too: the official tool would
+    score it as semantic SLAM and drop its states, which is most likely not what was meant.
     """
     try:
         task = _require(data, "task_details", "")
         for key in ("name", "results_format"):
             _require(task, key, "task_details")
-        if task["results_format"] != RESULTS_FORMAT:
-            raise InputError(f"only '{RESULTS_FORMAT}' is supported, got {task['results_format']!r}",
+        fmt = task["results_format"]
+        if fmt not in (RESULTS_FORMAT, RESULTS_FORMAT_WITH_STATES):
+            raise InputError(f"expected '{RESULTS_FORMAT}' or '{RESULTS_FORMAT_WITH_STATES}', got {fmt!r}",
                              field="task_details.results_format")
+        with_states = fmt == RESULTS_FORMAT_WITH_STATES
         envs = _require(data, "environment_details", "")
         if not isinstance(envs, list) or not envs:
             raise InputError("expected a non-empty list", field="environment_details")
         parsed = [parse_environment(e, f"environment_details[{i}]") for i, e in enumerate(envs)]
         if len({e.name for e in parsed}) > 1:
-            raise InputError("all entries must name the same environment", field="environment_details")
+            raise InputError(f"all entries must name the same environment, got {', '.join(e.key for e in parsed)}",
+                             field="environment_details")
         first = {}
         for i, e in enumerate(parsed):
             if e.key in first:
                 raise InputError(f"{e.key} is listed twice (also environment_details[{first[e.key]}]); only the "
                                  "first would be scored: list each environment once", field=f"environment_details[{i}]")
             first[e.key] = i
+        if with_states and len(parsed) != SCENE_COUNT:
+            raise InputError(f"scene change detection ('{fmt}') compares {SCENE_COUNT} scenes: expected "
+                             f"{SCENE_COUNT} entries (scene 1, then scene 2), got {len(parsed)}",
+                             field="environment_details")
         results = _require(data, "results", "")
         class_list = _string_list(_require(results, "class_list", "results"), "results.class_list")
         objects = _require(results, "objects", "results")
         if not isinstance(objects, list):
             raise InputError("expected a list", field="results.objects")
-        centroids, extents, probs = [], [], []
+        if not with_states and isinstance(results, dict) and "state_list" in results:
+            raise InputError(f"results.state_list is given, so this looks like scene change detection: set "
+                             f"'{RESULTS_FORMAT_WITH_STATES}' (or drop the states)",
+                             field="task_details.results_format")
+        state_list = _parse_state_list(results) if with_states else None
+        centroids, extents, probs, states = [], [], [], []
         for i, obj in enumerate(objects):
             where = f"results.objects[{i}]"
             p = _numbers(_require(obj, "label_probs", where), f"{where}.label_probs", len(class_list),
@@ -303,18 +345,50 @@ def parse_results(data: Any, path: str | Path | None = None) -> ResultsFile:
             if any(v < 0 for v in p):
                 raise InputError("probabilities must not be negative", field=f"{where}.label_probs")
             centroid, extent = _box(obj, where)
+            if state_list is not None:
+                states.append(_state_probs(obj, where, state_list))
             centroids.append(centroid)
             extents.append(extent)
             probs.append(p)
+        state_probs = None if state_list is None else np.array(states).reshape(-1, len(state_list))
         object_map = ObjectMap(tuple(class_list), np.array(centroids).reshape(-1, 3),
-                               np.array(extents).reshape(-1, 3), np.array(probs).reshape(-1, len(class_list)))
+                               np.array(extents).reshape(-1, 3), np.array(probs).reshape(-1, len(class_list)),
+                               state_list=state_list, state_probs=state_probs)
         return ResultsFile(object_map, task, envs, None if path is None else Path(path))
     except InputError as err:
         raise err.with_context(path=path) from None
 
 
+def _parse_state_list(results: dict[str, Any]) -> tuple[str, ...]:
+    """``results.state_list`` of a with-states file: non-empty, each name one of ``STATE_LIST``, none twice.
+
+    The official validator accepts any strings and the official scorer ignores the names (it reads
+    ``state_probs`` as added, removed, unchanged whatever the list says); semmap honours the names instead, so
+    a name it cannot place is an error rather than a silently misread column.
+    """
+    names = _string_list(_require(results, "state_list", "results"), "results.state_list")
+    for j, name in enumerate(names):
+        if name not in STATE_LIST:
+            raise InputError(f"unknown state {name!r}; the states are {', '.join(STATE_LIST)}",
+                             field=f"results.state_list[{j}]")
+        if name in names[:j]:
+            raise InputError(f"state {name!r} is listed twice", field=f"results.state_list[{j}]")
+    return tuple(names)
+
+
+def _state_probs(obj: Any, where: str, state_list: tuple[str, ...]) -> list[float]:
+    """One object's ``state_probs``: non-negative numbers, one per ``state_list`` entry."""
+    field_name = f"{where}.state_probs"
+    values = _numbers(_require(obj, "state_probs", where), field_name)
+    if len(values) != len(state_list):
+        raise InputError(f"{len(values)} values, state_list has {len(state_list)}", field=field_name)
+    if any(v < 0 for v in values):
+        raise InputError("probabilities must not be negative", field=field_name)
+    return values
+
+
 def load_results(path: str | Path) -> ResultsFile:
-    """Read a BenchBot results (``object_map``) file."""
+    """Read a BenchBot results file (``object_map`` or ``object_map_with_states``)."""
     return parse_results(read_json(path), path)
 
 
@@ -354,27 +428,31 @@ def bundled_class_counts(exclude: str = "") -> Counter[str]:
 # ---------------------------------------------------------------------------------------------- writers
 
 
-def results_to_dict(object_map: ObjectMap, environment: Environment | dict[str, Any],
+EnvironmentLike = Environment | dict[str, Any]
+
+
+def results_to_dict(object_map: ObjectMap, environment: EnvironmentLike | list[EnvironmentLike],
                     task_details: dict[str, Any] | None = None) -> dict[str, Any]:
-    """A results document for ``object_map`` as the official tools expect it."""
-    if isinstance(environment, Environment):
-        env = environment.details or {"name": environment.name, "variant": environment.variant}
-    else:
-        env = environment
-    return {
-        "task_details": dict(task_details or DEFAULT_TASK),
-        "environment_details": [dict(env)],
-        "results": {
-            "class_list": list(object_map.class_list),
-            "objects": [
-                {"label_probs": p.tolist(), "centroid": c.tolist(), "extent": e.tolist()}
-                for p, c, e in zip(object_map.label_probs, object_map.centroids, object_map.extents)
-            ],
-        },
-    }
+    """A results document for ``object_map`` as the official tools expect it.
+
+    A map with states (scene change detection) is written as ``object_map_with_states``; ``environment`` is
+    then the list of both scenes' environments, scene 1 first. The default task matches the map's format.
+    """
+    envs = environment if isinstance(environment, list) else [environment]
+    details = [dict(e.details or {"name": e.name, "variant": e.variant}) if isinstance(e, Environment) else dict(e)
+               for e in envs]
+    objects = [{"label_probs": p.tolist(), "centroid": c.tolist(), "extent": e.tolist()}
+               for p, c, e in zip(object_map.label_probs, object_map.centroids, object_map.extents)]
+    results: dict[str, Any] = {"class_list": list(object_map.class_list), "objects": objects}
+    if object_map.has_states:
+        results["state_list"] = list(object_map.state_list)
+        for obj, states in zip(objects, object_map.state_probs):
+            obj["state_probs"] = states.tolist()
+    default = DEFAULT_SCD_TASK if object_map.has_states else DEFAULT_TASK
+    return {"task_details": dict(task_details or default), "environment_details": details, "results": results}
 
 
-def write_results(path: str | Path, object_map: ObjectMap, environment: Environment | dict[str, Any],
+def write_results(path: str | Path, object_map: ObjectMap, environment: EnvironmentLike | list[EnvironmentLike],
                   task_details: dict[str, Any] | None = None) -> Path:
     """Write ``object_map`` as a BenchBot results file (atomically); returns the path."""
     return atomic_write_text(path, json.dumps(results_to_dict(object_map, environment, task_details), indent=1))
@@ -399,6 +477,14 @@ def ground_truth_to_dict(gt: GroundTruthMap) -> dict[str, Any]:
             ],
         },
     }
+
+
+def object_records(gt: GroundTruthMap) -> tuple[dict[str, Any], ...]:
+    """Each GT object as the file's dict: the dicts read from it, or for a map built in code the ones
+    ``write_ground_truth`` would write (scene change detection compares these whole)."""
+    if gt.object_details or not len(gt):
+        return gt.object_details
+    return tuple(ground_truth_to_dict(gt)["ground_truth"]["objects"])
 
 
 def write_ground_truth(path: str | Path, gt: GroundTruthMap) -> Path:

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import gt_doc, one_hot, results_doc
+from conftest import gt_doc, one_hot, results_doc, scd_results_doc
 from semmap.errors import InputError
 from semmap.io.benchbot import (
     bundled_ground_truth_dir, load_ground_truth, load_ground_truths, load_results, parse_ground_truth,
@@ -58,7 +58,8 @@ def test_ground_truth_round_trips_through_the_writer(tmp_path):
 @pytest.mark.parametrize("mutate, field", [
     (lambda d: d.pop("task_details"), "task_details"),
     (lambda d: d["task_details"].pop("results_format"), "task_details.results_format"),
-    (lambda d: d["task_details"].update(results_format="object_map_with_states"), "task_details.results_format"),
+    (lambda d: d["task_details"].update(results_format="object_map_v2"), "task_details.results_format"),
+    (lambda d: d["results"].update(state_list=["added", "removed", "unchanged"]), "task_details.results_format"),
     (lambda d: d.update(environment_details=[]), "environment_details"),
     (lambda d: d["environment_details"].append({"name": "house", "variant": 1}), "environment_details"),
     (lambda d: d["environment_details"][0].update(variant="one"), "environment_details[0].variant"),
@@ -132,3 +133,81 @@ def test_ground_truth_class_list_falls_back_to_object_labels():
     doc = gt_doc([{"class": "chair", "centroid": [0, 0, 0], "extent": [1, 1, 1]}])
     doc["environment"]["object_labels"] = doc["ground_truth"].pop("class_list")[:-1]
     assert parse_ground_truth(doc).class_list[-1] == "person"
+
+
+# ---------------------------------------------------------------------------------------------- scene change detection
+
+STATE_OBJECT = GOOD_OBJECT | {"state_probs": [0.7, 0.2, 0.1]}
+
+
+def test_results_with_states_keep_each_objects_state_probs_over_the_files_state_list():
+    doc = scd_results_doc([STATE_OBJECT, STATE_OBJECT | {"state_probs": [0.0, 0.5, 0.5]}],
+                          envs=(("miniroom", 1), ("miniroom", 2)))
+    res = parse_results(doc)
+    assert res.is_scene_change and res.results_format == "object_map_with_states"
+    assert res.object_map.state_list == ("added", "removed", "unchanged")
+    np.testing.assert_array_equal(res.object_map.state_probs, [[0.7, 0.2, 0.1], [0.0, 0.5, 0.5]])
+    assert [e.key for e in res.environments] == ["miniroom:1", "miniroom:2"]
+    plain = parse_results(results_doc([GOOD_OBJECT]))
+    assert not plain.is_scene_change and not plain.object_map.has_states and plain.object_map.state_probs is None
+
+
+def test_results_with_states_round_trip_through_the_writer_as_object_map_with_states(tmp_path):
+    doc = scd_results_doc([STATE_OBJECT], envs=(("house", 1), ("house", 2)), state_list=("unchanged", "added",
+                                                                                         "removed"))
+    res = parse_results(doc)
+    path = write_results(tmp_path / "scd.json", res.object_map, res.environments)
+    again = load_results(path)
+    assert again.is_scene_change and [e.key for e in again.environments] == ["house:1", "house:2"]
+    assert again.object_map.state_list == ("unchanged", "added", "removed")
+    np.testing.assert_array_equal(again.object_map.state_probs, res.object_map.state_probs)
+
+
+def test_an_empty_map_with_states_parses():
+    res = parse_results(scd_results_doc([]))
+    assert len(res.object_map) == 0 and res.object_map.state_probs.shape == (0, 3)
+
+
+@pytest.mark.parametrize("mutate, field, reason", [
+    (lambda d: d["results"]["objects"][1].update(state_probs=[0.5, 0.5]), "results.objects[1].state_probs",
+     "2 values, state_list has 3"),
+    (lambda d: d["results"]["objects"][1].pop("state_probs"), "results.objects[1].state_probs", "missing"),
+    (lambda d: d["results"]["objects"][1].update(state_probs=[0.5, -0.1, 0.5]), "results.objects[1].state_probs",
+     "negative"),
+    (lambda d: d["results"]["objects"][1].update(state_probs="added"), "results.objects[1].state_probs",
+     "list of numbers"),
+    (lambda d: d["results"].pop("state_list"), "results.state_list", "missing"),
+    (lambda d: d["results"].update(state_list=[]), "results.state_list", "empty"),
+    (lambda d: d["results"].update(state_list=["added", "removed", "constant"]), "results.state_list[2]",
+     "unknown state 'constant'; the states are added, removed, unchanged"),
+    (lambda d: d["results"].update(state_list=["added", "added", "removed"]), "results.state_list[1]", "twice"),
+    (lambda d: d["environment_details"].pop(), "environment_details", "expected 2 entries"),
+    (lambda d: d["environment_details"].__setitem__(1, {"name": "house", "variant": 2}), "environment_details",
+     "same environment, got testroom:1, house:2"),
+])
+def test_bad_results_with_states_name_the_file_and_field(tmp_path, mutate, field, reason):
+    doc = scd_results_doc([STATE_OBJECT, dict(STATE_OBJECT)])
+    mutate(doc)
+    path = tmp_path / "scd.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as err:
+        load_results(path)
+    assert err.value.field == field and reason in err.value.message
+    assert str(err.value).startswith(f"{path}: {field}: ")
+
+
+def test_ground_truth_keeps_each_objects_dict_as_read():
+    doc = gt_doc([{"class": "chair", "centroid": [0, 0, 0], "extent": [1, 1, 1], "colour": "red"}])
+    gt = parse_ground_truth(doc)
+    assert gt.object_details == tuple(doc["ground_truth"]["objects"])
+    assert not gt.isgroup[0] and gt.ids == ("object_0",)     # the parsed fields fill in what the dict leaves out
+
+
+def test_object_details_that_no_longer_describe_the_objects_are_refused():
+    import dataclasses
+
+    gt = parse_ground_truth(gt_doc([{"class": "chair", "centroid": [0, 0, 0], "extent": [1, 1, 1]}]))
+    with pytest.raises(ValueError, match="does not describe object 0"):
+        dataclasses.replace(gt, centroids=np.ones((1, 3)))
+    moved = dataclasses.replace(gt, centroids=np.ones((1, 3)), object_details=())
+    assert moved.centroids[0].tolist() == [1, 1, 1]
