@@ -1,4 +1,4 @@
-"""Shared fixtures: the reference OMQ vectors and small builders for maps."""
+"""Shared fixtures: the reference OMQ and SCD vectors and small builders for maps."""
 
 from __future__ import annotations
 
@@ -12,11 +12,12 @@ from semmap.io.benchbot import DEFAULT_CLASS_LIST
 
 DATA = Path(__file__).parent / "data"
 VECTORS = sorted((DATA / "omq_vectors").glob("*.json"))
+SCD_VECTORS = sorted((DATA / "scd_vectors").glob("*.json"))
 
 
-def load_vector(name: str) -> dict:
-    """One reference case by file stem."""
-    return json.loads((DATA / "omq_vectors" / f"{name}.json").read_text())
+def load_vector(name: str, folder: str = "omq_vectors") -> dict:
+    """One reference case by file stem (``folder="scd_vectors"``: a scene change detection case)."""
+    return json.loads((DATA / folder / f"{name}.json").read_text())
 
 
 def one_hot(cls: str, p: float = 1.0) -> list[float]:
