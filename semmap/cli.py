@@ -91,9 +91,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser(
         "eval", help="score BenchBot results files with OMQ",
-        description="Score object_map results files with Object Map Quality, exactly as benchbot_eval does: "
-                    "each file against the ground truth of its environment (name:variant), then the mean.")
-    ev.add_argument("results", nargs="+", type=Path, help="results JSON files (BenchBot object_map format)")
+        description="Score results files with Object Map Quality, exactly as benchbot_eval does: each file "
+                    "against the ground truth of its environment (name:variant), then the mean. Semantic SLAM "
+                    "files (object_map) are scored against their scene; scene change detection files "
+                    "(object_map_with_states) against the changes between their two scenes, both of whose "
+                    "ground truths must be known.")
+    ev.add_argument("results", nargs="+", type=Path,
+                    help="results JSON files (BenchBot object_map or object_map_with_states format)")
     ev.add_argument("--gt", type=Path, default=None,
                     help="ground-truth file or folder (default: the bundled miniroom:1-5 and house:1-5)")
     ev.add_argument("--json", type=Path, default=None, help="write the official scores JSON here")

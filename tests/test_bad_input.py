@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import gt_doc, one_hot, results_doc
+from conftest import gt_doc, one_hot, results_doc, scd_results_doc
 from semmap.cli import main
 from semmap.errors import InputError
 from semmap.evaluation.omq import evaluate_files, score_map
@@ -293,6 +293,74 @@ def test_bad_json_names_file_and_field_and_eval_keeps_the_earlier_scores(tmp_pat
     assert earlier_scores.read_bytes() == earlier
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["earlier_results.json", "earlier_gt.json", "scores.json", "results.json", "gt.json"])  # no temp files
+
+
+# Scene change detection: the results file names two scenes of one environment, each needing its ground truth.
+SCD_OBJ = ("results", "objects", 0)
+
+# (case id, damage to the results file, field, words of the reason)
+SCD_CASES = [
+    ("state_probs_shorter_than_state_list", _set(*SCD_OBJ, "state_probs", value=[0.1, 0.9]),
+     "results.objects[0].state_probs", "2 values, state_list has 3"),
+    ("state_probs_missing", _del(*SCD_OBJ, "state_probs"), "results.objects[0].state_probs", "missing required key"),
+    ("state_list_missing", _del("results", "state_list"), "results.state_list", "missing required key"),
+    ("state_list_unknown_state", _set("results", "state_list", value=["added", "removed", "constant"]),
+     "results.state_list[2]", "unknown state 'constant'; the states are added, removed, unchanged"),
+    ("one_scene_only", lambda d: d["environment_details"].pop(), "environment_details",
+     "compares 2 scenes: expected 2 entries (scene 1, then scene 2), got 1"),
+    ("scenes_of_two_environments", _set("environment_details", 1, value={"name": "house", "variant": 2}),
+     "environment_details", "all entries must name the same environment, got testroom:1, house:2"),
+    ("second_scene_without_ground_truth", _set("environment_details", 1, "variant", value=3),
+     "environment_details[1].name",
+     "scene change detection needs the ground truths of both scenes: no ground truth for environment 'testroom:3'"),
+]
+
+
+def scd_files(root: Path) -> tuple[Path, Path]:
+    """A good SCD results file (the chair removed, proposed as removed) and a folder with both scenes' GTs."""
+    (root / "gt").mkdir()
+    (root / "gt" / "testroom_1.json").write_text(json.dumps(gt_doc([dict(CHAIR)], env=("testroom", 1))))
+    (root / "gt" / "testroom_2.json").write_text(json.dumps(gt_doc([], env=("testroom", 2))))
+    path = root / "scd.json"
+    path.write_text(json.dumps(scd_results_doc([CHAIR_PROPOSAL | {"state_probs": [0.0, 0.9, 0.1]}])))
+    return path, root / "gt"
+
+
+def test_good_scd_files_score(tmp_path):
+    path, gt = scd_files(tmp_path)
+    (scores,), _ = evaluate_files([load_results(path)], gt)
+    assert (scores.tp, scores.fn, scores.fp, scores.environment) == (1, 0, 0, "testroom:1:2")
+
+
+@pytest.mark.parametrize("damage, field, reason", [c[1:] for c in SCD_CASES], ids=[c[0] for c in SCD_CASES])
+def test_bad_scd_results_name_file_and_field_and_eval_keeps_the_earlier_scores(tmp_path, capsys, earlier_scores,
+                                                                              damage, field, reason):
+    path, gt = scd_files(tmp_path)
+    doc = json.loads(path.read_text())
+    damage(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as err:
+        evaluate_files([load_results(path)], gt)
+    assert err.value.path == path and err.value.field == field and reason in err.value.message
+    assert str(err.value).startswith(f"{path}: {field}: ")
+
+    earlier = earlier_scores.read_bytes()
+    capsys.readouterr()
+    status = main(["eval", str(path), "--gt", str(gt), "--json", str(earlier_scores)])
+    stderr = capsys.readouterr().err
+    assert status == 2 and stderr.count("\n") == 1 and "Traceback" not in stderr
+    assert stderr.startswith(f"semmap eval: error: {path}: {field}: ")
+    assert earlier_scores.read_bytes() == earlier
+
+
+def test_semantic_slam_and_scd_files_are_not_scored_together(tmp_path):
+    scd, gt = scd_files(tmp_path)
+    slam = tmp_path / "slam.json"
+    slam.write_text(json.dumps(good_results()))
+    with pytest.raises(InputError) as err:
+        evaluate_files([load_results(slam), load_results(scd)], gt)
+    assert err.value.path == scd and err.value.field == "task_details.results_format"
+    assert f"{slam} is 'object_map'" in err.value.message
 
 
 def test_unknown_results_class_names_are_background_not_an_error():

@@ -75,6 +75,40 @@ def test_bad_input_exits_2_with_one_line_naming_file_and_field(tmp_path, doc, fi
     assert out_json.read_text() == "earlier result"
 
 
+SCD_CASE = "61_scd_miniroom_1_miniroom_2_noisy"
+
+
+def test_eval_of_a_scene_change_file_finds_both_scenes_ground_truths_and_prints_the_same_tables(tmp_path, capsys):
+    case = load_vector(SCD_CASE, "scd_vectors")
+    path = tmp_path / "scd.json"
+    path.write_text(json.dumps(case["results"]))
+    out_json = tmp_path / "scores.json"
+    assert main(["eval", str(path), "--json", str(out_json), "--per-object", "--per-class"]) == 0
+    out = capsys.readouterr().out
+    header = out.splitlines()[0]
+    assert "OMQ" in header and "avg_fp_quality" in header
+    assert "miniroom:1:2" in out and f"{case['expected']['OMQ']:.4f}" in out
+    per_object, per_class = out.split("Per object")[1].split("Per class")
+    assert "gt_state" in per_object.splitlines()[1] and "pred_state" in per_object.splitlines()[1]
+    assert "avg_state" in per_class.splitlines()[1]
+    doc = json.loads(out_json.read_text())
+    assert set(doc["scores"]) == set(case["expected"])
+    for key, expected in case["expected"].items():
+        assert doc["scores"][key] == pytest.approx(expected, abs=1e-6), key
+    assert doc["environment_details"] == [case["results"]["environment_details"]]
+
+
+def test_eval_of_a_scene_change_file_without_its_second_scenes_ground_truth_says_which(tmp_path, capsys):
+    case = load_vector(SCD_CASE, "scd_vectors")
+    path = tmp_path / "scd.json"
+    path.write_text(json.dumps(case["results"]))
+    gt = Path(__file__).parents[1] / "semmap" / "data" / "ground_truth" / "miniroom_1.json"
+    assert main(["eval", str(path), "--gt", str(gt)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"semmap eval: error: {path}: environment_details[1].name: ")
+    assert "'miniroom:2'" in err and err.count("\n") == 1
+
+
 def test_console_script_is_installed():
     exe = Path(sys.executable).parent / "semmap"
     proc = subprocess.run([str(exe) if exe.exists() else "semmap", "eval", "--help"], capture_output=True, text=True)
