@@ -310,8 +310,10 @@ def _check_boxes(centroids: np.ndarray, extents: np.ndarray) -> None:
 class Scores:
     """OMQ of one map (or the mean over several) and where it came from.
 
-    The five headline numbers are exactly the official ones. ``per_object`` has one row per GT object and
-    per unmatched proposal; ``per_class`` one row per GT class (see ``semmap.evaluation.omq``).
+    The five headline numbers are exactly the official ones. ``per_object`` has one row per GT object (for
+    scene change detection: per GT change, with its state) and per unmatched proposal; ``per_class`` one row
+    per GT class (see ``semmap.evaluation.omq``). ``environment`` is ``name:variant``, for scene change
+    detection the scene pair ``name:variant1:variant2``.
     """
 
     omq: float
