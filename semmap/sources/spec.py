@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from semmap.sources.synthetic.random_scene import RandomRoomConfig
+from semmap.sources.synthetic.random_scene import ChangePairConfig, RandomRoomConfig
 from semmap.sources.synthetic.scene import SceneConfig
 
 #: The scene whose ``tum`` frames are the bundled keyframes when it names no ``root``.
@@ -29,12 +29,22 @@ class SceneSpec:
     environment: str = "miniroom:1"
     #: For random rooms: the layout seed.
     layout_seed: int = 0
+    #: For random rooms: 0 is the room as drawn; 1 and 2 are the first and the second visit of a change pair drawn
+    #: from it (``pair``: objects removed, added and moved between the visits), for scene change detection.
+    visit: int = 0
     #: For ``tum`` and ``sequence``: the folder.
     root: str = ""
     dressing: SceneConfig = field(default_factory=SceneConfig)
     random_room: RandomRoomConfig = field(default_factory=RandomRoomConfig)
+    pair: ChangePairConfig = field(default_factory=ChangePairConfig)
 
     def __post_init__(self) -> None:
+        if self.visit not in (0, 1, 2):
+            raise ValueError(f"scene.visit must be 0 (a random room as drawn), 1 or 2 (a change pair's visits), got "
+                             f"{self.visit!r}")
+        if self.visit and self.kind != "random":
+            raise ValueError(f"scene.visit={self.visit} is for random rooms only (scene.kind=random), not "
+                             f"{self.kind!r}")
         if self.kind == "sequence" and not self.root:
             raise ValueError("scene.kind=sequence needs scene.root (the sequence folder)")
         if self.kind == "tum" and not self.root and self.name != BUNDLED_TUM:

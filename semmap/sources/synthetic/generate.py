@@ -23,7 +23,7 @@ from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.synthetic.paths import PathConfig, RobotPath, plan_path
 from semmap.sources.spec import SceneSpec
-from semmap.sources.synthetic.random_scene import random_ground_truth
+from semmap.sources.synthetic.random_scene import change_pair, random_ground_truth
 from semmap.sources.synthetic.render import Renderer, SensorConfig
 from semmap.sources.synthetic.scene import KIND_CLUTTER, Scene, build_scene
 from semmap.types import Frame, GroundTruthMap
@@ -56,7 +56,8 @@ def scene_ground_truth(spec: SceneSpec) -> GroundTruthMap:
             raise ValueError(f"unknown twin environment {spec.environment!r}; known: {', '.join(sorted(gts))}")
         return gts[spec.environment]
     if spec.kind == "random":
-        return random_ground_truth(spec.layout_seed, spec.random_room)
+        room = random_ground_truth(spec.layout_seed, spec.random_room)
+        return change_pair(room, spec.layout_seed, spec.pair)[spec.visit - 1] if spec.visit else room
     raise ValueError(f"scene kind {spec.kind!r} is not synthetic (synthetic kinds: twin, random)")
 
 

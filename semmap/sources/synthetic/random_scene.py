@@ -315,3 +315,99 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
                           np.array(extents).reshape(n, 3), np.array(groups, bool).reshape(n),
                           tuple(f"random_{seed}_{i}_{c.replace(' ', '_')}" for i, c in enumerate(classes)),
                           start_pose, None)
+
+
+@dataclass(frozen=True)
+class ChangePairConfig:
+    """How the two visits of a random change pair differ (``scene.visit`` 1 and 2 of one random room).
+
+    The pair is drawn from the room's layout: a share of its labelled objects is there on the first visit only
+    (``removed``), a share on the second only (``added``), a share stands somewhere else on the second (``moved``:
+    BenchBot scores it as one removed and one added object). Objects that others stand on never change, so no
+    change leaves an object floating.
+    """
+
+    #: Shares of the room's labelled objects that are there on the first visit only, on the second only, and
+    #: somewhere else on the second (each rounded up or down at random to a whole count).
+    removed_share: float = 0.2
+    added_share: float = 0.2
+    moved_share: float = 0.1
+    #: How far a moved object goes, metres (along the floor, or within the top it stands on).
+    move_distance: tuple[float, float] = (0.3, 1.2)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "move_distance", tuple(self.move_distance))
+        shares = (self.removed_share, self.added_share, self.moved_share)
+        if min(shares) < 0 or sum(shares) > 1:
+            raise ValueError(f"scene.pair: the removed, added and moved shares must be >= 0 and sum to at most 1, "
+                             f"got {shares}")
+        if not 0 < self.move_distance[0] <= self.move_distance[1]:
+            raise ValueError(f"scene.pair.move_distance must be [min, max] with 0 < min <= max, got "
+                             f"{list(self.move_distance)}")
+
+
+def _supports(gt: GroundTruthMap) -> np.ndarray:
+    """``below[i]``: the index of the object ``i`` stands on (its bottom on that object's top, its centre over
+    that object's footprint), or -1."""
+    lo, hi = gt.centroids - gt.extents / 2, gt.centroids + gt.extents / 2
+    below = np.full(len(gt), -1)
+    for i in range(len(gt)):
+        on = (np.abs(hi[:, 2] - lo[i, 2]) < 1e-6) & np.all((gt.centroids[i, :2] >= lo[:, :2])
+                                                           & (gt.centroids[i, :2] <= hi[:, :2]), axis=1)
+        on[i] = False
+        if on.any():
+            below[i] = int(np.flatnonzero(on)[0])
+    return below
+
+
+def change_pair(gt: GroundTruthMap, seed: int, config: ChangePairConfig | None = None
+                ) -> tuple[GroundTruthMap, GroundTruthMap]:
+    """The two visits of a change pair drawn from the random room ``gt`` (``seed`` draws the changes), as ground
+    truths of one environment, ``random_pair_<seed>``, variants 1 and 2."""
+    config = config or ChangePairConfig()
+    rng = np.random.default_rng([seed, 2000])
+    n = len(gt)
+    below = _supports(gt)
+    fixed = np.zeros(n, bool)
+    fixed[below[below >= 0]] = True              # something stands on it
+    movable = rng.permutation(np.flatnonzero(~fixed))
+    counts = np.floor(np.array([config.removed_share, config.added_share, config.moved_share]) * n
+                      + rng.random(3)).astype(int)
+    removed = movable[:counts[0]]
+    added = movable[counts[0]:counts[0] + counts[1]]
+    moved = movable[counts[0] + counts[1]:counts[0] + counts[1] + counts[2]]
+    centroids = gt.centroids.copy()
+    lo, hi = gt.centroids - gt.extents / 2, gt.centroids + gt.extents / 2
+    room_lo, room_hi = lo[:, :2].min(0), hi[:, :2].max(0)
+    present = np.ones(n, bool)
+    present[removed] = False                      # the second visit's boxes others must keep clear of
+    moves = []
+    for i in moved:
+        area_lo, area_hi = (lo[below[i], :2], hi[below[i], :2]) if below[i] >= 0 else (room_lo, room_hi)
+        others = [(lo[j], hi[j]) for j in np.flatnonzero(present) if j != i]
+        for _ in range(40):
+            angle = rng.uniform(-np.pi, np.pi)
+            step = rng.uniform(*config.move_distance) * np.array([np.cos(angle), np.sin(angle)])
+            xy = gt.centroids[i, :2] + step
+            b_lo = np.r_[xy - gt.extents[i, :2] / 2, lo[i, 2]]
+            b_hi = np.r_[xy + gt.extents[i, :2] / 2, hi[i, 2]]
+            if np.all(b_lo[:2] >= area_lo) and np.all(b_hi[:2] <= area_hi) and _free(b_lo, b_hi, others, 0.05):
+                centroids[i, :2] = xy
+                lo[i], hi[i] = b_lo, b_hi
+                moves.append(i)
+                break
+    first = np.ones(n, bool)
+    first[added] = False
+    second = np.ones(n, bool)
+    second[removed] = False
+    name = f"random_pair_{seed}"
+
+    def visit(variant: int, keep: np.ndarray, boxes: np.ndarray) -> GroundTruthMap:
+        env = Environment(name, variant, {**gt.environment.details, "name": name, "variant": variant,
+                                          "description": f"semmap random change pair, visit {variant}"})
+        ids = tuple(f"{name}_{i}_{gt.classes[i].replace(' ', '_')}" + ("_moved" if variant == 2 and i in moves
+                                                                          else "") for i in np.flatnonzero(keep))
+        return GroundTruthMap(env, gt.class_list, dict(gt.synonyms), tuple(np.array(gt.classes, object)[keep]),
+                              boxes[keep], gt.extents[keep], gt.isgroup[keep], ids, gt.start_pose, None)
+
+    return visit(1, first, gt.centroids), visit(2, second, centroids)
