@@ -10,6 +10,7 @@ defaults:
   - registration: online
   - mapping: points
   - detector: lift2d
+  - task: semantic_slam
   - _self_
 
 seed: 0

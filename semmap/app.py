@@ -34,11 +34,13 @@ from hydra.experimental.callback import Callback  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
+from semmap.changes import change_model_path  # noqa: E402
 from semmap.config import config_dir, moved_overrides, to_schema  # noqa: E402
 from semmap.detection import model_files  # noqa: E402
 from semmap.errors import InputError  # noqa: E402
 from semmap.io.files import atomic_write_text, remove_partials  # noqa: E402
 from semmap.pipeline import PipelineConfig, run  # noqa: E402
+from semmap.scd import run_scd  # noqa: E402
 
 log = logging.getLogger("semmap")
 
@@ -49,14 +51,18 @@ _COSMETIC = ("progress", "resume")
 
 def config_hash(cfg: DictConfig) -> str:
     """A short hash of the job's resolved config, without the keys that do not change results, and of the
-    contents of the detector's weights, calibration and class counts (``semmap.detection.model_files``): retraining the
-    bundled weights changes it, so a resumed sweep reruns the jobs that used the old ones."""
+    contents of the detector's weights, calibration and class counts (``semmap.detection.model_files``) and, for
+    scene change detection, of the change model: retraining the bundled weights changes it, so a resumed sweep
+    reruns the jobs that used the old ones."""
     plain = OmegaConf.to_container(cfg, resolve=True)
     for key in _COSMETIC:
         plain.pop(key, None)
     detector = plain.get("detector") or {}
     files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""),
                         str(detector.get("class_prior") or "none"))
+    task = plain.get("task") or {}
+    if task.get("name") == "scd":   # scene change detection's states come from its change model too
+        files = [*files, change_model_path(str((task.get("changes") or {}).get("model") or ""))]
     if files:
         plain["_model_files"] = {str(f): _file_digest(f) for f in files}
     return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -96,7 +102,8 @@ def run_job(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any] | None:
         log.warning("removed %s, left by a run killed while writing it", leftover)
     log.info("job %s runs in process %d", out, os.getpid())
     try:
-        return run(schema, out, extra={"config_hash": digest})
+        task = run_scd if schema.task.name == "scd" else run
+        return task(schema, out, extra={"config_hash": digest})
     except BaseException as err:
         record_failure(out, type(err).__name__, str(err), traceback.format_exc())
         raise

@@ -26,6 +26,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from semmap import record
+from semmap.changes import ChangeConfig
 from semmap.config import register_schema
 from semmap.detection import DetectorConfig, make_detector
 from semmap.evaluation.omq import score_map
@@ -72,6 +73,25 @@ class OutputConfig:
     recording: str = "recording.rrd"
 
 
+#: The tasks ``semmap run`` runs: BenchBot's semantic SLAM (one scene) and scene change detection (two visits).
+TASKS = ("semantic_slam", "scd")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Which RVSU task the run is: ``semantic_slam`` maps one scene; ``scd`` maps ``scene`` and then
+    ``scene_after`` and reports the objects added and removed between them (``semmap.scd``)."""
+
+    #: One of ``TASKS``.
+    name: str = "semantic_slam"
+    #: ``scd``: how the two visits' object maps are compared (``semmap.changes``).
+    changes: ChangeConfig = field(default_factory=ChangeConfig)
+
+    def __post_init__(self) -> None:
+        if self.name not in TASKS:
+            raise ValueError(f"task.name must be one of {TASKS}, got {self.name!r}")
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """Everything ``semmap run`` composes from ``conf/config.yaml``."""
@@ -88,6 +108,10 @@ class PipelineConfig:
     #: Faults injected on purpose (reliability studies); all off by default.
     fault: FaultConfig = field(default_factory=FaultConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    #: ``task=scd``: the scene of the second visit, a ``conf/scene`` name (``miniroom_2``), or ``next``: a twin's
+    #: next variant of its environment, a random change pair's second visit (``scene.visit=1`` -> 2).
+    scene_after: str = "next"
     #: Seeds rendering noise and odometry drift (synthetic scenes).
     seed: int = 0
     #: Use at most this many frames (0 = all).
@@ -325,9 +349,12 @@ def _stopwatch(times: dict[str, float]) -> Callable[[str], AbstractContextManage
 
 
 def task_details(cfg: PipelineConfig) -> dict[str, Any]:
-    """The BenchBot task this run corresponds to: semantic SLAM, active or passive, with or without GT poses."""
+    """The BenchBot task this run corresponds to: semantic SLAM or scene change detection, active or passive,
+    with or without GT poses."""
     mode = "passive" if cfg.path.kind == "passive" else "active"
     poses = "ground_truth" if cfg.registration.method == "gt" else "dead_reckoning"
+    if cfg.task.name == "scd":
+        return {"name": f"scd:{mode}:{poses}", "results_format": "object_map_with_states", "scene_count": 2}
     return {"name": f"semantic_slam:{mode}:{poses}", "results_format": "object_map"}
 
 
@@ -339,9 +366,11 @@ def detector_config_for(config: DetectorConfig, ground_truth: GroundTruthMap | N
     return replace(config, class_prior_exclude=ground_truth.environment.key)
 
 
-def write_scores(out: Path, names: OutputConfig, scores: Scores, environment: Environment) -> None:
-    """``scores.json`` as ``semmap eval --json`` writes it, and the per-object and per-class CSVs."""
-    doc = {"environment_details": [environment.details or {"name": environment.name, "variant": environment.variant}],
+def write_scores(out: Path, names: OutputConfig, scores: Scores, environment: Environment | list[Environment]) -> None:
+    """``scores.json`` as ``semmap eval --json`` writes it, and the per-object and per-class CSVs; scene change
+    detection names both scenes' environments."""
+    environments = environment if isinstance(environment, list) else [environment]
+    doc = {"environment_details": [e.details or {"name": e.name, "variant": e.variant} for e in environments],
            "scores": scores.official(),
            "counts": {"TP": scores.tp, "FP": scores.fp, "FN": scores.fn, "fp_cost": scores.fp_cost}}
     atomic_write_text(out / names.scores, json.dumps(doc, indent=2))

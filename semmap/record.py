@@ -18,6 +18,12 @@ Entity tree (poses are ``T_world_camera``; the world is z up, metres)::
     world/objects/predicted        Boxes3D, static, one per ObjectMap row, in row order
     world/objects/ground_truth     Boxes3D, static, one per GroundTruthMap row, in row order
 
+A scene change detection run (``semmap.scd``) logs each scene's map and trajectories under
+``world/scene_1/`` and ``world/scene_2/`` (``map``, ``trajectory/...``), and the changes as
+``world/changes/predicted`` and ``world/changes/ground_truth``, coloured by state (``STATE_COLORS``: added
+green, removed red), labelled and sized by SCD status as the objects are by OMQ status; the candidates judged
+unchanged are ``world/changes/unchanged``, grey.
+
 Images and the camera are logged every ``frame_stride``-th frame (``frame.index % frame_stride == 0``), on
 the sequence timeline ``frame`` set to ``frame.index``; everything else is static.
 
@@ -58,6 +64,8 @@ STATUS_RADII: dict[str | None, float] = {"TP": 0.01, "FP": 0.03, "FN": 0.03, "ig
 
 _TRAJECTORY_COLORS = {"estimated": (255, 140, 0), "ground_truth": (40, 200, 80)}
 _TRAJECTORY_RADIUS = 0.01
+#: Scene change detection: boxes coloured by the change's (most probable) state.
+STATE_COLORS = {"added": (40, 200, 80), "removed": (230, 50, 50), "unchanged": (150, 150, 150)}
 _BACKGROUND_COLOR = (128, 128, 128)
 
 
@@ -133,22 +141,24 @@ def log_frame(rec: rr.RecordingStream, frame: Frame, pose: np.ndarray, config: R
         rec.log("world/camera/image/depth", rr.DepthImage(_nearest_resize(frame.depth, width, height), meter=1.0))
 
 
-def log_trajectories(rec: rr.RecordingStream, estimated: Trajectory, ground_truth: Trajectory | None) -> None:
-    """Log the estimated and (if given) ground-truth camera paths as static line strips."""
+def log_trajectories(rec: rr.RecordingStream, estimated: Trajectory, ground_truth: Trajectory | None,
+                     entity: str = "world/trajectory") -> None:
+    """Log the estimated and (if given) ground-truth camera paths as static line strips under ``entity``."""
     if not rec.is_enabled():
         return
     for name, trajectory in (("estimated", estimated), ("ground_truth", ground_truth)):
         if trajectory is None or not len(trajectory):
             continue
-        rec.log(f"world/trajectory/{name}",
+        rec.log(f"{entity}/{name}",
                 rr.LineStrips3D([trajectory.positions], colors=[_TRAJECTORY_COLORS[name]],
                                 radii=[_TRAJECTORY_RADIUS], labels=[name.replace("_", " ")]),
                 static=True)
 
 
 def log_map(rec: rr.RecordingStream, points: np.ndarray, colors: np.ndarray, config: RecordConfig,
-            seed: int = 0) -> None:
-    """Log the fused map's points (a seeded subset of ``max_map_points`` if larger); float colours are 0..1."""
+            seed: int = 0, entity: str = "world/map") -> None:
+    """Log the fused map's points (a seeded subset of ``max_map_points`` if larger) as ``entity``; float colours
+    are 0..1."""
     if not rec.is_enabled():
         return
     points, colors = np.asarray(points), np.asarray(colors)
@@ -158,7 +168,7 @@ def log_map(rec: rr.RecordingStream, points: np.ndarray, colors: np.ndarray, con
         points, colors = points[keep], colors[keep]
     if np.issubdtype(colors.dtype, np.floating):
         colors = np.round(np.clip(colors, 0.0, 1.0) * 255).astype(np.uint8)
-    rec.log("world/map", rr.Points3D(points, colors=colors), static=True)
+    rec.log(entity, rr.Points3D(points, colors=colors), static=True)
 
 
 def log_objects(rec: rr.RecordingStream, predicted: ObjectMap, ground_truth: GroundTruthMap | None,
@@ -192,6 +202,39 @@ def log_objects(rec: rr.RecordingStream, predicted: ObjectMap, ground_truth: Gro
         radii=[STATUS_RADII[s] for s in gt_status],
         labels=[_label(raw if i is None else CLASS_LIST[i], None, s)
                 for raw, i, s in zip(ground_truth.classes, gt_ids, gt_status)],
+    ), static=True)
+
+
+def log_changes(rec: rr.RecordingStream, changes: ObjectMap, truth, per_object: pd.DataFrame | None,
+                candidates: pd.DataFrame | None = None) -> None:
+    """Log a scene change detection map (``changes``, with states) and the true changes (``truth``, a
+    ``semmap.evaluation.scd.SceneChanges``, or None), coloured by state and labelled and sized by SCD status;
+    the candidates judged unchanged (``candidates`` rows not reported, ``semmap.changes.ChangeMap``) in grey."""
+    if not rec.is_enabled():
+        return
+    if candidates is not None and (~candidates["reported"]).any():
+        kept = candidates[~candidates["reported"]]
+        rec.log("world/changes/unchanged", rr.Boxes3D(
+            centers=kept[["cx", "cy", "cz"]].to_numpy(), half_sizes=kept[["ex", "ey", "ez"]].to_numpy() / 2,
+            colors=[STATE_COLORS["unchanged"]] * len(kept), radii=[STATUS_RADII[None]] * len(kept),
+            labels=[f"unchanged {c} (p {s} {p:.2f})" for c, s, p in zip(kept["class"], kept["candidate_state"],
+                                                                      kept["change_prob"])]), static=True)
+    vocab = ClassVocabulary(CLASS_LIST, {})
+    pred_status, gt_status = _statuses(per_object, len(changes), len(truth) if truth is not None else 0)
+    names, _, confidence = _predicted_classes(changes, vocab)
+    states = [changes.state_list[i] for i in changes.state_probs.argmax(1)] if len(changes) else []
+    rec.log("world/changes/predicted", rr.Boxes3D(
+        centers=changes.centroids, half_sizes=changes.extents / 2, colors=[STATE_COLORS[s] for s in states],
+        radii=[STATUS_RADII[s] for s in pred_status],
+        labels=[_label(f"{state} {name}", c, s) for state, name, c, s in zip(states, names, confidence, pred_status)],
+    ), static=True)
+    if truth is None:
+        return
+    rec.log("world/changes/ground_truth", rr.Boxes3D(
+        centers=truth.centroids, half_sizes=truth.extents / 2, colors=[STATE_COLORS[s] for s in truth.state_names],
+        radii=[STATUS_RADII[s] for s in gt_status],
+        labels=[_label(f"{state} {name}", None, s) for state, name, s in zip(truth.state_names, truth.classes,
+                                                                            gt_status)],
     ), static=True)
 
 

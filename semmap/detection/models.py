@@ -34,7 +34,7 @@ REQUIRED_FIELDS = ("name", "file", "sha256", "parent", "parent_source", "commit"
 #: that commit, ``why`` what changed since.
 REPRODUCE_FIELDS = ("command", "writes", "why")
 #: The bundled models, one folder each under ``semmap/data/models``.
-BUNDLED = ("bev", "geometric", "votenet", "ensemble", "lift2d_calibration", "segmenter")
+BUNDLED = ("bev", "geometric", "votenet", "ensemble", "lift2d_calibration", "segmenter", "change_model")
 
 
 def models_root() -> Path:
