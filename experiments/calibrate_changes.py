@@ -81,10 +81,13 @@ def threshold_table(pairs: list, fit_seeds: list[int], model: ChangeModel) -> pd
     return pd.DataFrame(rows)
 
 
+def _evidence(table: pd.DataFrame) -> Evidence:
+    return Evidence(*(table[c].to_numpy() for c in ("hit", "free", "occluded", "views")))
+
+
 def log_loss(model: ChangeModel, table: pd.DataFrame) -> float:
     """Mean negative log-likelihood per candidate of ``table``'s targets under ``model``."""
-    evidence = Evidence(*(table[c].to_numpy() for c in ("hit", "free", "occluded", "views")))
-    p = np.clip(model.change_probability(table["confidence"].to_numpy(), evidence), 1e-9, 1 - 1e-9)
+    p = np.clip(model.change_probability(table["confidence"].to_numpy(), _evidence(table)), 1e-9, 1 - 1e-9)
     y = table["target"].to_numpy(float)
     return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
 
@@ -110,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     own, _ = fit_change_model(held, held["target"].to_numpy())
     thresholds = threshold_table(pairs, args.fit_seeds, model)
     default = ChangeConfig()
+    table["change_prob"] = model.change_probability(table["confidence"].to_numpy(), _evidence(table))
+    table["reported"] = table["change_prob"] >= default.min_change_prob
     chosen = thresholds[(thresholds["min_change_prob"] == default.min_change_prob)
                         & (thresholds["states"] == default.states)].iloc[0]
     commit = checkout_commit(ROOT)

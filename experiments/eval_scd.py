@@ -9,7 +9,8 @@ its own process) into ``--out/REGISTRATION/DETECTOR/``: every pair miniroom:1->2
 4->5 (``scene_after=next``) mapped with the noisy sensor on the default path. The table gives, per pair and per
 (registration, detector), SCD OMQ and its breakdown, the true changes found (TP), the changes reported that
 are none (FP), the changes missed (FN) and the mean state probability of the found ones; then the mean over the
-eight pairs beside the targets. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a
+eight pairs beside the targets. ``unseen`` counts the candidates through whose box the other visit cast no
+unoccluded ray: objects of one visit whose place the other never looked at. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a
 simulated segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` reads
 no renderer masks.
 """
@@ -36,7 +37,7 @@ PAIRS = [f"miniroom_{i}" for i in range(1, 5)] + [f"house_{i}" for i in range(1,
 TARGETS = {"oracle": 0.60, "no renderer masks": 0.35}
 NEEDS_RENDERER_MASKS = {"oracle", "lift2d"}
 COLUMNS = ["omq", "avg_pairwise", "avg_label", "avg_spatial", "avg_fp_quality", "tp", "fp", "fn", "gt_changes",
-           "n_candidates", "scene_1.ate_rmse_m", "scene_2.ate_rmse_m"]
+           "n_candidates", "unseen", "scene_1.ate_rmse_m", "scene_2.ate_rmse_m"]
 
 
 def sweep(out: Path, registration: str, detector: str, pairs: list[str], extra: list[str]) -> pd.DataFrame:
@@ -50,6 +51,7 @@ def sweep(out: Path, registration: str, detector: str, pairs: list[str], extra: 
         log.warning("sweep %s exited %d: %s", folder, proc.returncode, proc.stderr[-2000:])
     runs = collect_runs(folder)
     runs["registration"], runs["detector"] = registration, detector
+    runs["path"] = [folder / job for job in runs["job"]]
     return runs
 
 
@@ -75,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     failed = runs[runs["status"] != "ok"]
     for _, row in failed.iterrows():
         log.error("%s %s %s: %s", row["registration"], row["detector"], row.get("scene"), row.get("error"))
+    ok["unseen"] = [int((pd.read_csv(folder / "changes.csv")["views"] == 0).sum()) for folder in ok["path"]]
     ok["pair"] = ok["scenes"].astype(str).str.replace(r'[\[\]" ]', "", regex=True).str.replace(",", " -> ")
     ok["detector"] = ok["detector"].map(label)
     ok["commit"] = checkout_commit(ROOT)
