@@ -9,7 +9,7 @@ its own process) into ``--out/REGISTRATION/DETECTOR/``: every pair miniroom:1->2
 4->5 (``scene_after=next``) mapped with the noisy sensor on the default path. The table gives, per pair and per
 (registration, detector), SCD OMQ and its breakdown, the true changes found (TP), the changes reported that
 are none (FP), the changes missed (FN) and the mean state probability of the found ones; then the mean over the
-eight pairs beside the targets. ``unseen`` counts the candidates through whose box the other visit cast no
+eight pairs (and over the four miniroom and the four house pairs) beside the targets. ``unseen`` counts the candidates through whose box the other visit cast no
 unoccluded ray: objects of one visit whose place the other never looked at. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a
 simulated segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` reads
 no renderer masks.
@@ -83,11 +83,17 @@ def main(argv: list[str] | None = None) -> int:
     ok["commit"] = checkout_commit(ROOT)
     table = ok[["registration", "detector", "pair", *[c for c in COLUMNS if c in ok], "commit"]]
     print(markdown(table.drop(columns="commit")))
-    groups = table.groupby(["registration", "detector"], sort=False)
-    means = groups[["omq", "avg_pairwise", "avg_label", "avg_spatial", "avg_fp_quality", "tp", "fp", "fn"]].mean()
-    means = means.reset_index()
-    means.insert(2, "pairs", groups.size().to_numpy())
+    table = table.assign(family=table["pair"].str.split("_").str[0])
+    parts = [table.assign(pairs="all")] + [group.assign(pairs=family) for family, group in table.groupby("family")]
+    groups = pd.concat(parts).groupby(["registration", "detector", "pairs"], sort=False)
+    means = groups[["omq", "avg_pairwise", "avg_label", "avg_spatial", "avg_fp_quality", "tp", "fp", "fn",
+                    "unseen"]].mean().reset_index()
+    means["pairs"] = [f"{name} ({n})" for name, n in zip(means["pairs"], groups.size().to_numpy())]
+    order = {key: i for i, key in enumerate(dict.fromkeys(zip(table["registration"], table["detector"])))}
+    means = means.iloc[sorted(range(len(means)), key=lambda i: order[tuple(means.iloc[i][["registration",
+                                                                                          "detector"]])])]
     means["commit"] = table["commit"].iloc[0] if len(table) else ""
+    table = table.drop(columns="family")
     print("\nMean over the pairs (targets, default registration: oracle >= %.2f, best detector without renderer "
           "masks >= %.2f)\n" % (TARGETS["oracle"], TARGETS["no renderer masks"]))
     print(markdown(means.drop(columns="commit")))
