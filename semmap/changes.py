@@ -18,7 +18,6 @@ seen empty, and stays ``unchanged`` where the other visit did not see its place 
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, fields
@@ -30,9 +29,8 @@ from scipy.optimize import linear_sum_assignment, minimize
 
 from semmap.boxes import box_overlaps
 from semmap.detection.models import bundled_file
-from semmap.errors import InputError
 from semmap.io.benchbot import STATE_LIST
-from semmap.io.files import atomic_write_text
+from semmap.io.files import read_numbers, write_numbers
 from semmap.types import Frame, ObjectMap
 
 log = logging.getLogger(__name__)
@@ -230,19 +228,12 @@ class ChangeModel:
 
     def save(self, path: str | Path, **provenance) -> None:
         """Write the four numbers (and how they were fitted) as JSON."""
-        atomic_write_text(path, json.dumps({**asdict(self), "provenance": provenance}, indent=2))
+        write_numbers(path, asdict(self), **provenance)
 
     @classmethod
     def load(cls, path: str | Path) -> "ChangeModel":
         """Read a model written by ``save``; InputError naming the file and field when it is not one."""
-        try:
-            doc = json.loads(Path(path).read_text())
-        except (OSError, ValueError) as err:
-            raise InputError(f"cannot read a change model ({err})", path=path) from None
-        try:
-            return cls(**{f.name: float(doc[f.name]) for f in fields(cls)})
-        except (KeyError, TypeError, ValueError) as err:
-            raise InputError(f"missing or non-numeric change model value ({err})", field=str(err), path=path) from None
+        return cls(**read_numbers(path, tuple(f.name for f in fields(cls)), "a change model"))
 
 
 #: The bundled change model (``semmap/data/models/<name>/``).

@@ -16,7 +16,6 @@ background; the extra logistic term on support and top share is Platt scaling on
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from scipy.optimize import minimize
 
 from semmap.detection.base import temper
 from semmap.detection.models import bundled_file, card_path
-from semmap.errors import InputError
+from semmap.io.files import read_numbers, write_numbers
 
 
 @dataclass(frozen=True)
@@ -49,21 +48,12 @@ class Calibration:
 
     def save(self, path: str | Path, **provenance) -> None:
         """Write the four numbers (and how they were fitted) as JSON."""
-        from semmap.io.files import atomic_write_text
-
-        atomic_write_text(path, json.dumps({**asdict(self), "provenance": provenance}, indent=2))
+        write_numbers(path, asdict(self), **provenance)
 
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
         """Read a calibration written by ``save``; InputError naming the file and field when it is not one."""
-        try:
-            doc = json.loads(Path(path).read_text())
-        except (OSError, ValueError) as err:
-            raise InputError(f"cannot read a calibration ({err})", path=path) from None
-        try:
-            return cls(**{k: float(doc[k]) for k in ("bias", "w_support", "w_top", "temperature")})
-        except (KeyError, TypeError, ValueError) as err:
-            raise InputError(f"missing or non-numeric calibration value ({err})", field=str(err), path=path) from None
+        return cls(**read_numbers(path, ("bias", "w_support", "w_top", "temperature"), "a calibration"))
 
 
 def calibration_model(detector: str) -> str:

@@ -7,10 +7,13 @@ that ``remove_partials`` clears when the next run starts in that folder.
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+from semmap.errors import InputError
 
 
 def _umask() -> int:
@@ -72,3 +75,21 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically (see ``atomic_write``)."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_numbers(path: str | Path, numbers: dict[str, float], **provenance) -> Path:
+    """Write a small fitted model's ``numbers`` and how they were fitted (``provenance``) as JSON, atomically."""
+    return atomic_write_text(path, json.dumps({**numbers, "provenance": provenance}, indent=2))
+
+
+def read_numbers(path: str | Path, names: tuple[str, ...], what: str) -> dict[str, float]:
+    """The numbers ``names`` of a JSON file written by ``write_numbers``; InputError naming the file and the field
+    when the file is not ``what``."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read {what} ({err})", path=path) from None
+    try:
+        return {name: float(doc[name]) for name in names}
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError(f"missing or non-numeric {what} value ({err})", field=str(err), path=path) from None
