@@ -1,6 +1,6 @@
 """Scene change detection on the eight consecutive twin pairs, scored by SCD OMQ, with the targets beside it.
 
-    python experiments/eval_scd.py                                   # oracle, lift2d, bev x {gt, online}
+    python experiments/eval_scd.py                                   # oracle, lift2d, bev, ensemble x {gt, online}
     python experiments/eval_scd.py --detectors oracle --registrations gt --pairs miniroom_1
     python experiments/eval_scd.py --csv-dir reports/scd             # also pairs.csv and means.csv there
 
@@ -11,8 +11,8 @@ its own process) into ``--out/REGISTRATION/DETECTOR/``: every pair miniroom:1->2
 are none (FP), the changes missed (FN) and the mean state probability of the found ones; then the mean over the
 eight pairs (and over the four miniroom and the four house pairs) beside the targets. ``unseen`` counts the candidates through whose box the other visit cast no
 unoccluded ray: objects of one visit whose place the other never looked at. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a
-simulated segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` reads
-no renderer masks.
+simulated segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` and
+``ensemble`` read no renderer masks.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def label(detector: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--detectors", nargs="+", default=["oracle", "lift2d", "bev"])
+    parser.add_argument("--detectors", nargs="+", default=["oracle", "lift2d", "bev", "ensemble"])
     parser.add_argument("--registrations", nargs="+", default=["gt", "online"])
     parser.add_argument("--pairs", nargs="+", default=PAIRS, help="first scenes of the pairs")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Hydra overrides for every run")
