@@ -54,7 +54,8 @@ def pair_of(seed: int, overrides: list[str], out: str) -> tuple[int, PairEvidenc
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     cfg = pair_config(seed, overrides)
     configs, dirs, _ = run_visits(cfg, Path(out) / f"random_{seed}")
-    return seed, pair_evidence(configs, dirs), tuple(open_scene(c).ground_truth for c in configs)
+    sources = tuple(open_scene(c) for c in configs)
+    return seed, pair_evidence(configs, sources, dirs), tuple(source.ground_truth for source in sources)
 
 
 def candidates_of(seed: int, evidence: PairEvidence, truths: tuple) -> pd.DataFrame:

@@ -34,57 +34,16 @@ from hydra.experimental.callback import Callback  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from semmap.changes import change_model_path  # noqa: E402
 from semmap.config import config_dir, moved_overrides, to_schema  # noqa: E402
-from semmap.detection import model_files  # noqa: E402
 from semmap.errors import InputError  # noqa: E402
 from semmap.io.files import atomic_write_text, remove_partials  # noqa: E402
+from semmap.jobs import config_hash, finished  # noqa: E402
 from semmap.pipeline import PipelineConfig, run  # noqa: E402
 from semmap.scd import run_scd  # noqa: E402
 
 log = logging.getLogger("semmap")
 
 FAILURE = "failure.json"
-#: Config keys that do not change a run's results (left out of its config hash).
-_COSMETIC = ("progress", "resume")
-
-
-def config_hash(cfg: DictConfig) -> str:
-    """A short hash of the job's resolved config, without the keys that do not change results, and of the
-    contents of the detector's weights, calibration and class counts (``semmap.detection.model_files``) and, for
-    scene change detection, of the change model: retraining the bundled weights changes it, so a resumed sweep
-    reruns the jobs that used the old ones."""
-    plain = OmegaConf.to_container(cfg, resolve=True)
-    for key in _COSMETIC:
-        plain.pop(key, None)
-    detector = plain.get("detector") or {}
-    files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""),
-                        str(detector.get("class_prior") or "none"))
-    task = plain.get("task") or {}
-    if task.get("name") == "scd":   # scene change detection's states come from its change model too
-        files = [*files, change_model_path(str((task.get("changes") or {}).get("model") or ""))]
-    if files:
-        plain["_model_files"] = {str(f): _file_digest(f) for f in files}
-    return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _file_digest(path: Path) -> str:
-    """The sha256 of a file's contents, or ``missing`` (the job then fails naming the file)."""
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return "missing"
-
-
-def finished(out: Path, metrics_name: str, digest: str) -> dict[str, Any] | None:
-    """The metrics of a finished run of the same config in ``out``, or None."""
-    try:
-        metrics = json.loads((out / metrics_name).read_text())
-    except (OSError, ValueError):
-        return None
-    if isinstance(metrics, dict) and metrics.get("status") == "ok" and metrics.get("config_hash") == digest:
-        return metrics
-    return None
 
 
 def run_job(cfg: DictConfig, out_dir: str | Path) -> dict[str, Any] | None:

@@ -147,7 +147,7 @@ def frame_evidence(frame: Frame, pose: np.ndarray, centroids: np.ndarray, extent
     inside = (z > MIN_RANGE_M) & (z < config.max_depth) & (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
     depth = np.zeros(len(points))
     depth[inside] = frame.depth[v[inside].astype(np.int64), u[inside].astype(np.int64)]
-    valid = inside & (depth > 0) & np.isfinite(depth)
+    valid = inside & (depth > 0)   # a Frame's depth is finite (checked where it is made)
     # along each ray from the camera centre through its sample: where it enters the box (slab method)
     lo = np.repeat(centroids - extents / 2, s, axis=0)
     hi = np.repeat(centroids + extents / 2, s, axis=0)
@@ -295,15 +295,15 @@ class ChangeMap:
         return len(self.objects)
 
 
-def _rows(objects: ObjectMap, index: np.ndarray, state: str, evidence: Evidence, probability: np.ndarray):
+def _rows(objects: ObjectMap, index: np.ndarray, state: str, confidence: np.ndarray, evidence: Evidence,
+          probability: np.ndarray) -> pd.DataFrame:
     classes = top_classes(objects)
     centroids, extents = objects.centroids[index], objects.extents[index]
     return pd.DataFrame({
         "visit": "before" if state == "removed" else "after", "object": index, "candidate_state": state,
-        "class": classes[index] if len(index) else [], "confidence": objects.label_probs[index].max(1)
-        if len(index) else [], "hit": evidence.hit, "free": evidence.free, "occluded": evidence.occluded,
-        "views": evidence.views, "free_fraction": evidence.free_fraction, "change_prob": probability,
-        "cx": centroids[:, 0], "cy": centroids[:, 1], "cz": centroids[:, 2],
+        "class": classes[index], "confidence": confidence, "hit": evidence.hit, "free": evidence.free,
+        "occluded": evidence.occluded, "views": evidence.views, "free_fraction": evidence.free_fraction,
+        "change_prob": probability, "cx": centroids[:, 0], "cy": centroids[:, 1], "cz": centroids[:, 2],
         "ex": extents[:, 0], "ey": extents[:, 1], "ez": extents[:, 2]})
 
 
@@ -320,24 +320,25 @@ def detect_changes(before: ObjectMap, after: ObjectMap, before_seen_after: Evide
         raise ValueError("the two visits' object maps must share one class list")
     model = model or load_change_model(config.model)
     gone, new = unmatched if unmatched is not None else unmatched_objects(before, after, config)
-    p_removed = model.change_probability(before.label_probs[gone].max(1) if len(gone) else np.zeros(0),
-                                         before_seen_after)
-    p_added = model.change_probability(after.label_probs[new].max(1) if len(new) else np.zeros(0),
-                                       after_seen_before)
-    candidates = pd.concat([_rows(before, gone, "removed", before_seen_after, p_removed),
-                            _rows(after, new, "added", after_seen_before, p_added)], ignore_index=True)
-    keep_gone, keep_new = gone[p_removed >= config.min_change_prob], new[p_added >= config.min_change_prob]
-    candidates["reported"] = candidates["change_prob"] >= config.min_change_prob
-    state_probs = np.zeros((len(keep_gone) + len(keep_new), len(STATES)))
-    certain = config.states == "certain"
-    state_probs[:len(keep_gone), STATES.index("removed")] = 1.0 if certain else p_removed[p_removed >= config.min_change_prob]
-    state_probs[len(keep_gone):, STATES.index("added")] = 1.0 if certain else p_added[p_added >= config.min_change_prob]
+    tables, reported = [], []   # per visit: its candidates' rows, and its objects that are reported changes
+    for objects, index, state, evidence in ((before, gone, "removed", before_seen_after),
+                                            (after, new, "added", after_seen_before)):
+        confidence = objects.label_probs[index].max(1) if len(index) else np.zeros(0)
+        table = _rows(objects, index, state, confidence, evidence, model.change_probability(confidence, evidence))
+        table["reported"] = table["change_prob"] >= config.min_change_prob
+        tables.append(table)
+        reported.append(index[table["reported"].to_numpy()])
+    candidates = pd.concat(tables, ignore_index=True)
+    chosen = candidates[candidates["reported"]]
+    state_probs = np.zeros((len(chosen), len(STATES)))
+    column = [STATES.index(state) for state in chosen["candidate_state"]]
+    state_probs[np.arange(len(chosen)), column] = 1.0 if config.states == "certain" else chosen["change_prob"]
     state_probs[:, STATES.index("unchanged")] = 1.0 - state_probs.sum(1)
-    objects = ObjectMap(before.class_list, np.vstack([before.centroids[keep_gone], after.centroids[keep_new]]),
-                        np.vstack([before.extents[keep_gone], after.extents[keep_new]]),
-                        np.vstack([before.label_probs[keep_gone], after.label_probs[keep_new]]),
-                        np.concatenate([before.yaws[keep_gone], after.yaws[keep_new]]), STATES, state_probs)
-    log.info("changes: %d removed and %d added reported of %d and %d candidates", len(keep_gone), len(keep_new),
+    objects = ObjectMap(before.class_list, *(np.concatenate([getattr(before, name)[reported[0]],
+                                                             getattr(after, name)[reported[1]]])
+                                             for name in ("centroids", "extents", "label_probs", "yaws")),
+                        STATES, state_probs)
+    log.info("changes: %d removed and %d added reported of %d and %d candidates", len(reported[0]), len(reported[1]),
              len(gone), len(new))
     return ChangeMap(objects, candidates)
 

@@ -15,12 +15,11 @@ first.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,16 +32,17 @@ from semmap import record
 from semmap.changes import (ChangeConfig, ChangeMap, ChangeModel, Evidence, box_evidence, detect_changes,
                             unmatched_objects)
 from semmap.config import config_dir, group_options, to_schema
-from semmap.detection import model_files
 from semmap.errors import InputError
 from semmap.io.benchbot import load_ground_truths, load_results, write_results
 from semmap.io.files import atomic_write_text
 from semmap.io.tum import read_tum_trajectory
+from semmap.jobs import config_hash, finished
 from semmap.evaluation.omq import score_changes
 from semmap.evaluation.scd import scene_changes
 from semmap.pipeline import PipelineConfig, TaskConfig, open_scene, run, task_details, write_scores
+from semmap.sources import FrameSource
 from semmap.sources.spec import SceneSpec
-from semmap.types import Environment, Frame, GroundTruthMap, ObjectMap
+from semmap.types import Environment, Frame, ObjectMap
 
 log = logging.getLogger(__name__)
 
@@ -84,54 +84,42 @@ def second_scene(cfg: PipelineConfig) -> SceneSpec:
     return second
 
 
-def scene_digest(cfg: PipelineConfig) -> str:
-    """What one visit's results depend on: its config (less the cosmetic keys and the task, which a visit's own
-    run does not read) and its detector's model files."""
-    plain = {k: v for k, v in asdict(cfg).items() if k not in ("progress", "resume", "task", "scene_after")}
-    detector = cfg.detector
-    files = model_files(detector.name, detector.weights, detector.class_prior)
-    plain["_model_files"] = {str(f): hashlib.sha256(f.read_bytes()).hexdigest() if f.is_file() else "missing"
-                             for f in files}
-    return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _scene_run(cfg: PipelineConfig, out: Path, extra: dict[str, Any]) -> dict[str, Any]:
-    """One scene's semantic-SLAM run in ``out``, or the metrics of a finished one of the same config there."""
-    digest = scene_digest(cfg)
-    try:
-        done = json.loads((out / cfg.output.metrics).read_text())
-    except (OSError, ValueError):
-        done = None
-    if isinstance(done, dict) and done.get("status") == "ok" and done.get("scene_config") == digest:
+def _scene_run(cfg: PipelineConfig, out: Path) -> dict[str, Any]:
+    """One visit's semantic-SLAM run in ``out``, or the metrics of a finished one of the same config there (the
+    config hash a sweep skips jobs by)."""
+    digest = config_hash(OmegaConf.structured(cfg))
+    done = finished(out, cfg.output.metrics, digest)
+    if done is not None:
         log.info("%s holds a finished run of %s; using it", out, cfg.scene.name)
         return done
-    return run(cfg, out, extra={**extra, "scene_config": digest})
+    return run(cfg, out, extra={"config_hash": digest})
 
 
-def posed_frames(cfg: PipelineConfig, out: Path) -> Iterator[tuple[Frame, np.ndarray]]:
-    """Every ``task.changes.evidence_every``-th frame of the scene run in ``out`` that registration trusted, at
-    its estimated pose."""
+def posed_frames(cfg: PipelineConfig, source: FrameSource, out: Path) -> Iterator[tuple[Frame, np.ndarray]]:
+    """Every ``task.changes.evidence_every``-th frame of ``source``, the visit run in ``out``, that registration
+    trusted, at its estimated pose."""
     poses = read_tum_trajectory(out / cfg.output.trajectory_est).poses
     log_path = out / cfg.output.registration_log
     trusted = pd.read_csv(log_path)["trusted"].to_numpy(bool) if log_path.exists() else np.ones(len(poses), bool)
-    source = open_scene(cfg)
     for i in range(0, min(source.n_frames, len(poses)), cfg.task.changes.evidence_every):
         if trusted[i]:
             yield source.frame(i), poses[i]
 
 
 def visit_configs(cfg: PipelineConfig) -> tuple[PipelineConfig, PipelineConfig]:
-    """The semantic-SLAM configs of the two visits of scene change detection run ``cfg``."""
-    return tuple(replace(cfg, scene=s, task=TaskConfig()) for s in (cfg.scene, second_scene(cfg)))
+    """The semantic-SLAM configs of the two visits of scene change detection run ``cfg`` (the task's own fields
+    at their defaults: a visit's run reads none of them, so they do not make it another run)."""
+    own = {f.name: f.default for f in fields(PipelineConfig) if f.name == "scene_after"}
+    return tuple(replace(cfg, scene=s, task=TaskConfig(), **own) for s in (cfg.scene, second_scene(cfg)))
 
 
-def run_visits(cfg: PipelineConfig, out: Path, extra: dict[str, Any] | None = None
+def run_visits(cfg: PipelineConfig, out: Path
                ) -> tuple[tuple[PipelineConfig, PipelineConfig], tuple[Path, Path], list[dict[str, Any]]]:
     """Map both visits of ``cfg`` into ``out/scene_1`` and ``out/scene_2`` (a finished one is kept); their configs,
     directories and metrics."""
     configs = visit_configs(cfg)
     dirs = tuple(out / d for d in SCENE_DIRS)
-    return configs, dirs, [_scene_run(c, d, extra or {}) for c, d in zip(configs, dirs)]
+    return configs, dirs, [_scene_run(c, d) for c, d in zip(configs, dirs)]
 
 
 @dataclass(frozen=True)
@@ -152,22 +140,18 @@ class PairEvidence:
                               unmatched=(self.gone, self.new))
 
 
-def pair_evidence(configs: tuple[PipelineConfig, PipelineConfig], dirs: tuple[Path, Path]) -> PairEvidence:
-    """The object maps of the two scene runs in ``dirs`` and each one's frames' evidence about the other's
-    unmatched objects."""
+def pair_evidence(configs: tuple[PipelineConfig, PipelineConfig], sources: tuple[FrameSource, FrameSource],
+                  dirs: tuple[Path, Path]) -> PairEvidence:
+    """The object maps of the two visit runs in ``dirs`` and each one's frames' (``sources``) evidence about the
+    other's unmatched objects."""
     config = configs[0].task.changes
     before, after = (load_results(d / c.output.results).object_map for c, d in zip(configs, dirs))
     gone, new = unmatched_objects(before, after, config)
-    seen_gone = box_evidence(posed_frames(configs[1], dirs[1]), before.centroids[gone], before.extents[gone], config)
-    seen_new = box_evidence(posed_frames(configs[0], dirs[0]), after.centroids[new], after.extents[new], config)
+    seen_gone = box_evidence(posed_frames(configs[1], sources[1], dirs[1]), before.centroids[gone],
+                             before.extents[gone], config)
+    seen_new = box_evidence(posed_frames(configs[0], sources[0], dirs[0]), after.centroids[new], after.extents[new],
+                            config)
     return PairEvidence(before, after, gone, new, seen_gone, seen_new)
-
-
-def change_map(configs: tuple[PipelineConfig, PipelineConfig], dirs: tuple[Path, Path],
-               model: ChangeModel | None = None) -> ChangeMap:
-    """The changes between the object maps of the two scene runs in ``dirs``, judged by each one's frames, with
-    ``model`` (None: ``task.changes.model``)."""
-    return pair_evidence(configs, dirs).changes(configs[0].task.changes, model)
 
 
 def run_scd(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -175,11 +159,12 @@ def run_scd(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | No
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    configs, dirs, scene_metrics = run_visits(cfg, out, extra)
+    configs, dirs, scene_metrics = run_visits(cfg, out)
     scenes = tuple(c.scene for c in configs)
-    truths = [open_scene(c).ground_truth for c in configs]
+    sources = tuple(open_scene(c) for c in configs)
+    truths = [source.ground_truth for source in sources]
     environments = [gt.environment if gt is not None else Environment(s.name, 0) for gt, s in zip(truths, scenes)]
-    changes = change_map(configs, dirs)
+    changes = pair_evidence(configs, sources, dirs).changes(cfg.task.changes)
     atomic_write_text(out / CANDIDATES, changes.candidates.to_csv(index=False))
     write_results(out / cfg.output.results, changes.objects, environments, task_details(cfg))
     metrics: dict[str, Any] = {"status": "ok", "task": "scd", "scenes": [s.name for s in scenes],

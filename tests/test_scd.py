@@ -74,3 +74,19 @@ def test_scd_run_maps_both_scenes_and_writes_scored_changes_with_states(tmp_path
     entities = read_recording(out / "recording.rrd")
     assert {"world/scene_1/map", "world/scene_2/map", "world/changes/predicted",
             "world/changes/ground_truth"} <= set(entities)
+
+
+def test_a_visit_whose_folder_holds_a_finished_run_of_its_config_is_not_run_again(tmp_path, monkeypatch):
+    from omegaconf import OmegaConf
+
+    import semmap.scd as scd
+    from semmap.jobs import config_hash
+
+    first, _ = scd.visit_configs(config("scene=miniroom_1"))
+    ran = []
+    monkeypatch.setattr(scd, "run", lambda cfg, out, extra: ran.append(extra) or {"status": "ok", **extra})
+    done = {"status": "ok", "config_hash": config_hash(OmegaConf.structured(first)), "omq": 0.5}
+    (tmp_path / "metrics.json").write_text(json.dumps(done))
+    assert scd._scene_run(first, tmp_path) == done and not ran
+    other = replace(first, seed=1)   # another config: run
+    assert scd._scene_run(other, tmp_path)["config_hash"] != done["config_hash"] and len(ran) == 1

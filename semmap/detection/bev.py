@@ -51,7 +51,7 @@ from torch import nn
 
 from semmap.boxes import box_overlaps
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
-from semmap.detection.models import save_weights
+from semmap.detection.models import loaded_net, save_weights
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)
@@ -374,13 +374,7 @@ class BevModel:
     def from_state(cls, state: dict) -> "BevModel":
         expected = {"channels": list(CHANNELS), "classes": list(OBJECT_CLASSES), "regression": list(REGRESSION),
                     "cell": CELL, "out_stride": OUT_STRIDE}
-        for key, value in expected.items():
-            if state.get(key) != value:
-                raise ValueError(f"bev weights were made with another {key}; retrain them "
-                                 "(experiments/train_detector.py)")
-        net = BevNet(tuple(state["widths"]))
-        net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in state["weights"].items()})
-        net.eval()
+        net = loaded_net(BevNet(tuple(state["widths"])), state, expected, "bev", "experiments/train_detector.py")
         return cls(net, BevCalibration(**state["calibration"]), float(state["threshold"]),
                    dict(state.get("provenance", {})), bool(state.get("flips", False)))
 

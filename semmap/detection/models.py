@@ -88,6 +88,18 @@ def save_weights(state: dict, path: str | Path) -> None:
     tmp.replace(path)
 
 
+def loaded_net(net, state: dict, expected: dict, model: str, command: str):
+    """``net`` with the weights of a saved ``state``, in eval mode, after checking that the state was made with the
+    ``expected`` constants (a ValueError naming the first that differs and ``command``, which retrains them);
+    half-precision weights are widened to float32."""
+    for key, value in expected.items():
+        if state.get(key) != value:
+            raise ValueError(f"{model} weights were made with another {key}; retrain them ({command})")
+    net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in state["weights"].items()})
+    net.eval()
+    return net
+
+
 def write_card(path: str | Path, name: str, **fields) -> Path:
     """Write the card of the model file ``path`` (named ``name``) beside it: ``fields`` hold the rest of
     ``REQUIRED_FIELDS`` (and any others, such as ``notes``); the file's name and sha256 are taken from it."""

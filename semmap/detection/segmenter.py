@@ -40,7 +40,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings
-from semmap.detection.models import bundled_file, save_weights
+from semmap.detection.models import bundled_file, loaded_net, save_weights
 from semmap.detection.segments import Segment
 from semmap.errors import InputError
 from semmap.types import Frame
@@ -170,13 +170,8 @@ class SegmenterModel:
     @classmethod
     def from_state(cls, state: dict) -> SegmenterModel:
         expected = {"classes": list(OBJECT_CLASSES), "in_channels": IN_CHANNELS, "depth_scale": DEPTH_SCALE}
-        for key, value in expected.items():
-            if state.get(key) != value:
-                raise ValueError(f"segmenter weights were made with another {key}; retrain them "
-                                 "(experiments/train_segmenter.py)")
-        net = SegmenterNet(tuple(state["widths"]))
-        net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in state["weights"].items()})
-        net.eval()
+        net = loaded_net(SegmenterNet(tuple(state["widths"])), state, expected, "segmenter",
+                         "experiments/train_segmenter.py")
         return cls(net, tuple(state["size"]), state.get("provenance"))
 
     @classmethod

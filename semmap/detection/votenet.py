@@ -53,7 +53,7 @@ import torch
 from torch import nn
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, finalise
-from semmap.detection.models import save_weights
+from semmap.detection.models import loaded_net, save_weights
 from semmap.detection.bev import BevCalibration, Detections, nms_3d
 from semmap.detection.geometric import find_structure
 from semmap.types import ObjectMap
@@ -353,13 +353,7 @@ class VoteNetModel:
 
     @classmethod
     def from_state(cls, state: dict) -> "VoteNetModel":
-        for key, value in _constants().items():
-            if state.get(key) != value:
-                raise ValueError(f"votenet weights were made with another {key}; retrain them "
-                                 "(experiments/train_votenet.py)")
-        net = VoteNet()
-        net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in state["weights"].items()})
-        net.eval()
+        net = loaded_net(VoteNet(), state, _constants(), "votenet", "experiments/train_votenet.py")
         return cls(net, BevCalibration(**state["calibration"]), float(state["threshold"]),
                    dict(state.get("provenance", {})))
 
