@@ -3,6 +3,7 @@
     python experiments/eval_scd.py                                   # oracle, lift2d, bev, ensemble x {gt, online}
     python experiments/eval_scd.py --detectors oracle --registrations gt --pairs miniroom_1
     python experiments/eval_scd.py --csv-dir reports/scd             # also pairs.csv and means.csv there
+    python experiments/eval_scd.py --set path=explore --out outputs/eval_scd_explore   # both visits explore
 
 One resumable sweep per (registration, detector) (``semmap run -m task=scd``, two jobs at a time, each job in
 its own process) into ``--out/REGISTRATION/DETECTOR/``: every pair miniroom:1->2 ... 4->5 and house:1->2 ...
