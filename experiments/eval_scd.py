@@ -10,10 +10,11 @@ its own process) into ``--out/REGISTRATION/DETECTOR/``: every pair miniroom:1->2
 4->5 (``scene_after=next``) mapped with the noisy sensor on the default path. The table gives, per pair and per
 (registration, detector), SCD OMQ and its breakdown, the true changes found (TP), the changes reported that
 are none (FP), the changes missed (FN) and the mean state probability of the found ones; then the mean over the
-eight pairs (and over the four miniroom and the four house pairs) beside the targets. ``unseen`` counts the candidates through whose box the other visit cast no
-unoccluded ray: objects of one visit whose place the other never looked at. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a
-simulated segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` and
-``ensemble`` read no renderer masks.
+eight pairs (and over the four miniroom and the four house pairs) beside the targets. ``unseen`` counts the
+candidates through whose box the other visit cast no unoccluded ray: objects of one visit whose place the other
+never looked at. ``lift2d`` runs on the renderer's degraded masks (``degraded_renderer``), a simulated
+segmenter: its rows are labelled so and give the ceiling a good segmenter would reach; ``bev`` and ``ensemble``
+read no renderer masks.
 """
 
 from __future__ import annotations
@@ -91,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                     "unseen"]].mean().reset_index()
     means["pairs"] = [f"{name} ({n})" for name, n in zip(means["pairs"], groups.size().to_numpy())]
     order = {key: i for i, key in enumerate(dict.fromkeys(zip(table["registration"], table["detector"])))}
-    means = means.iloc[sorted(range(len(means)), key=lambda i: order[tuple(means.iloc[i][["registration",
-                                                                                          "detector"]])])]
+    rank = [order[key] for key in zip(means["registration"], means["detector"])]   # each sweep's rows together
+    means = means.assign(rank=rank).sort_values("rank", kind="stable").drop(columns="rank")
     means["commit"] = table["commit"].iloc[0] if len(table) else ""
     table = table.drop(columns="family")
     print("\nMean over the pairs (targets, default registration: oracle >= %.2f, best detector without renderer "

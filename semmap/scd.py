@@ -19,7 +19,7 @@ import json
 import logging
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -109,8 +109,8 @@ def posed_frames(cfg: PipelineConfig, source: FrameSource, out: Path) -> Iterato
 def visit_configs(cfg: PipelineConfig) -> tuple[PipelineConfig, PipelineConfig]:
     """The semantic-SLAM configs of the two visits of scene change detection run ``cfg`` (the task's own fields
     at their defaults: a visit's run reads none of them, so they do not make it another run)."""
-    own = {f.name: f.default for f in fields(PipelineConfig) if f.name == "scene_after"}
-    return tuple(replace(cfg, scene=s, task=TaskConfig(), **own) for s in (cfg.scene, second_scene(cfg)))
+    return tuple(replace(cfg, scene=s, task=TaskConfig(), scene_after=PipelineConfig.scene_after)
+                 for s in (cfg.scene, second_scene(cfg)))
 
 
 def run_visits(cfg: PipelineConfig, out: Path
