@@ -11,7 +11,9 @@ row's registration settings are composed as ``semmap run scene=... registration=
 (``--ablate`` adds rows under other settings), and each variant runs through the pipeline's own loop
 (``semmap.pipeline.register``), nothing fused. The variants that revise their poses at the end (``online``'s
 pose graph, ``multiway``) also get the ATE of the poses they streamed before (``ate_streamed_m``): what the
-graph changed. The targets are printed beside the measured values.
+graph changed. The targets are printed beside the measured values. Threads as in ``semmap run``: Open3D's OpenMP
+loops on one (``deterministic=true``), small_gicp's per-point work on those OpenMP would use (``OMP_NUM_THREADS``,
+else every core), in ``online`` and in the small_gicp backend rows alike.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -38,9 +40,10 @@ import small_gicp
 from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
 from semmap.geometry import back_project
-from semmap.pipeline import PipelineConfig, register
+from semmap.pipeline import PipelineConfig, openmp_threads, register
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.online import point_threads
 from semmap.reports import checkout_commit
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -120,6 +123,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     voxel = config.clouds.voxel_size
     distance = config.clouds.distance_voxels * voxel
     leaf = config.online.model_leaves[-1] * voxel
+    threads = point_threads()   # small_gicp's preprocessing on the threads online's per-point work gets
     t_reg = o3d.t.pipelines.registration
     legacy = o3d.pipelines.registration
 
@@ -132,7 +136,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
 
         def step(points, prior, previous):
             cloud, _ = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
-                                                    num_neighbors=config.online.neighbours)
+                                                    num_neighbors=config.online.neighbours, num_threads=threads)
             pose = prior if not len(model) else np.asarray(small_gicp.align(
                 model, cloud, prior, max_correspondence_distance=config.clouds.distance_voxels * leaf,
                 max_iterations=config.online.iterations).T_target_source)
@@ -143,7 +147,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     def gicp_frame():
         def step(points, prior, previous):
             cloud, tree = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
-                                                       num_neighbors=config.online.neighbours)
+                                                       num_neighbors=config.online.neighbours, num_threads=threads)
             if previous is None:
                 return prior, (cloud, tree)
             (target, target_tree), last = previous
@@ -248,6 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--csv", help="also write the table to this CSV file")
     args = parser.parse_args(argv)
     commit = checkout_commit(Path(__file__).resolve().parents[1])   # the code that runs, before any edit
+    openmp_threads(1)   # Open3D's OpenMP loops on one thread, as semmap run's deterministic=true runs them
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("semmap.registration.multiway").setLevel(logging.WARNING)
     rows = []

@@ -133,7 +133,7 @@ class PipelineConfig:
 register_schema("pipeline_schema", PipelineConfig)
 
 
-def _openmp_threads(n: int) -> None:
+def openmp_threads(n: int) -> None:
     """Set the OpenMP thread count of this thread's later parallel regions (Open3D links the system libgomp)."""
     name = ctypes.util.find_library("gomp") or "libgomp.so.1"
     try:
@@ -163,7 +163,7 @@ def run(cfg: PipelineConfig, out_dir: str | Path, extra: dict[str, Any] | None =
     out.mkdir(parents=True, exist_ok=True)
     o3d.utility.random.seed(cfg.seed)  # FGR's tuple test and RANSAC draw from Open3D's global generator
     if cfg.deterministic:
-        _openmp_threads(1)
+        openmp_threads(1)
     times = dict.fromkeys(("source", "registration", "mapping", "detection", "recording"), 0.0)
     clock = _stopwatch(times)
     with clock("source"):

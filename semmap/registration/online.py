@@ -5,16 +5,20 @@ updated incrementally: the trusted frames' points are inserted into a voxel hash
 statistics (mean and covariance), and voxels no frame has touched for ``model_horizon`` insertions are dropped,
 so the model is bounded by age and never rebuilt. Each step is guarded and fused with the odometry as in the
 other incremental variants. Each frame is preprocessed once (down-sampled, normals and covariances, k-d tree),
-and that serves its tracking, the guard, its keyframe and its loop closures.
+and that serves its tracking, the guard, its keyframe and its loop closures. The per-point work (k-d trees,
+covariances, nearest neighbours) runs on every thread OpenMP would use (``point_threads``): each point's result is
+computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one thread: small_gicp
+adds them in an order that changes with the threads, and with it the last bits of every pose.
 
 While the frames arrive, keyframes (every ``keyframe_m`` / ``keyframe_deg`` of motion) form a pose graph, each
 joined to the previous one by the tracked motion. A new keyframe whose view constrains every motion
 (``loop_min_conditioning``) looks for loops: keyframes at least ``loop_min_gap`` frames older whose world
 position lies within ``loop_radius_m`` of it, widened by the drift the estimate may have gathered between the two
-since a loop last closed (``loop_drift_per_m`` times that path). Each candidate is registered onto the old
-keyframe by VGICP from their relative pose: narrowly (the old keyframe alone, the finest leaf) while the drift
-bound is within ``loop_max_correction_m``, widely beyond it (the old keyframe's submap of its neighbours, coarse
-to fine over ``loop_leaves``, so an estimate that is decimetres off is pulled in). A fit that passes
+since a loop last closed (``loop_drift_per_m`` times that path). Each of the nearest that faces the same way
+(``loop_max_view_deg``) is registered onto the old keyframe by VGICP from their relative pose: narrowly (the old
+keyframe alone, the finest leaf) while the drift bound is within ``loop_max_correction_m``, widely beyond it (the
+old keyframe's submap of its neighbours, coarse to fine over ``loop_leaves``, so an estimate that is decimetres
+off is pulled in). A fit that passes
 ``loop_min_fitness``, the guard's RMSE and the correction bounds becomes an uncertain loop edge. A loop that
 corrects more than ``loop_optimise_m`` / ``loop_optimise_deg`` has the graph (Open3D's pose graph,
 Levenberg-Marquardt with a line process) optimised at once; the rest wait for ``finish()``.
@@ -28,6 +32,7 @@ counts it twice and bends the graph along its systematic drift.
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +55,15 @@ RMSE_STRIDE = 2
 #: Loop verification: VGICP's iterations, and how many keyframes' voxel maps are kept for it.
 LOOP_ITERATIONS = 30
 LOOP_MAPS = 64
+
+
+def point_threads() -> int:
+    """The threads for per-point work, as OpenMP would choose them: ``OMP_NUM_THREADS`` where it is set (a sweep
+    sets 1 per job), else every core this process may run on."""
+    try:
+        return max(int(os.environ["OMP_NUM_THREADS"].split(",")[0]), 1)
+    except (KeyError, ValueError):
+        return len(os.sched_getaffinity(0))
 
 
 @dataclass(eq=False)
@@ -86,7 +100,7 @@ def inlier_rmse(source: _Observation, target: _Observation, transformation: np.n
     """RMS distance (metres) from ``source``'s points (every ``RMSE_STRIDE``-th, moved by ``transformation``) to
     their nearest ``target`` points, over those within ``distance``; inf when none is."""
     points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-    _, squared = target.tree.batch_nearest_neighbor_search(points)
+    _, squared = target.tree.batch_nearest_neighbor_search(points, num_threads=point_threads())
     squared = np.asarray(squared)
     inliers = squared[squared <= distance ** 2]
     return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
@@ -102,7 +116,7 @@ def edge_information(source: _Observation, target: _Observation, transformation:
     ``q``, rotation first as Open3D orders it.
     """
     moved = source.cloud.points()[:, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-    nearest, squared = target.tree.batch_nearest_neighbor_search(moved)
+    nearest, squared = target.tree.batch_nearest_neighbor_search(moved, num_threads=point_threads())
     q = target.cloud.points()[np.asarray(nearest)[np.asarray(squared) < distance ** 2], :3]
     s = q.sum(axis=0)
     cross = np.array([[0.0, -s[2], s[1]], [s[2], 0.0, -s[0]], [-s[1], s[0], 0.0]])
@@ -169,9 +183,11 @@ class Online(Registrar):
 
     def _observe(self, frame: Frame) -> _Observation:
         points, _ = back_project(frame, np.eye(4), self.config.clouds.max_depth, self.config.clouds.stride)
+        # One thread: small_gicp's parallel down-sampling keeps other points than its serial one.
         cloud = small_gicp.voxelgrid_sampling(points, self.config.clouds.voxel_size)
-        tree = small_gicp.KdTree(cloud)
-        small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours)
+        threads = point_threads()
+        tree = small_gicp.KdTree(cloud, num_threads=threads)
+        small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours, num_threads=threads)
         return _Observation(cloud, tree)
 
     def _register(self, frame, prior):
@@ -262,6 +278,8 @@ class Online(Registrar):
                 candidates.append((distance, j, drift))
         optimise = False
         for _, j, drift in sorted(candidates)[:online.loop_candidates]:
+            if self._view_angle(j, new, drift > online.loop_max_correction_m) > online.loop_max_view_deg:
+                continue
             old = self._keyframes[j]
             estimate = np.linalg.inv(old.pose) @ new.pose
             verified = self._verify_loop(j, new, estimate, drift)
@@ -278,6 +296,13 @@ class Online(Registrar):
             log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), fitness %.2f, correction %.3f m "
                       "%.2f deg", k, new.frame, j, old.frame, fitness, moved_m, moved_deg)
         return optimise
+
+    def _view_angle(self, j: int, new: _Keyframe, wide: bool) -> float:
+        """The angle (degrees) between keyframe ``new``'s optical axis and the nearest of keyframe ``j``'s (with
+        ``wide``, of the keyframes of its submap), by the graph's poses."""
+        reach = self.online.loop_submap_keyframes if wide else 0
+        axes = np.array([keyframe.pose[:3, 2] for keyframe in self._keyframes[max(j - reach, 0):j + reach + 1]])
+        return float(np.degrees(np.arccos(np.clip(axes @ new.pose[:3, 2], -1.0, 1.0))).min())
 
     def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
         return edge_information(source, target, transformation,

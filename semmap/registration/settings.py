@@ -279,8 +279,14 @@ class OnlineConfig:
     loop_min_gap: int = 30
     #: ... whose estimated camera centres are within this (metres, widened by the drift bound below) ...
     loop_radius_m: float = 1.0
-    #: ... at most this many of them (the nearest) per new keyframe.
+    #: ... at most this many of them (the nearest) per new keyframe ...
     loop_candidates: int = 3
+    #: ... each verified only if its camera faces within this many degrees of the new keyframe's (for the wide
+    #: check, the camera of one keyframe of its submap): views turned further apart than about the camera's field
+    #: of view share too little to pass ``loop_min_fitness`` (on the twins most candidates are such views, and
+    #: skipping them lost no loop: reports/registration.md, "Loop candidates facing away"). 180 verifies every
+    #: candidate.
+    loop_max_view_deg: float = 75.0
     #: The drift the estimate may gather per metre driven: the bound on how far two keyframes may be off against
     #: each other is this times the path driven between them since a loop last closed. The bound widens
     #: ``loop_radius_m``; where it exceeds ``loop_max_correction_m`` the candidate gets the wide check (the old
@@ -333,6 +339,8 @@ class OnlineConfig:
         if self.loop_drift_per_m < 0 or self.loop_submap_keyframes < 0:
             raise ValueError("registration.online.loop_drift_per_m and registration.online.loop_submap_keyframes "
                              f"must be >= 0, got {self.loop_drift_per_m!r} and {self.loop_submap_keyframes!r}")
+        if not 0 < self.loop_max_view_deg <= 180:
+            raise ValueError(f"registration.online.loop_max_view_deg must be in (0, 180], got {self.loop_max_view_deg!r}")
         for name in ("keyframe_m", "keyframe_deg", "loop_radius_m", "loop_max_correction_m", "loop_max_correction_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.online.{name} must be > 0, got {getattr(self, name)!r}")

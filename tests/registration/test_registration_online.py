@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -70,6 +71,42 @@ def test_the_spin_closes_loops_and_every_frame_moves_with_its_keyframe(frames):
     assert ate(poses, frames) < 0.02
 
 
+def test_the_poses_do_not_depend_on_the_per_point_threads(frames, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    _, serial = run(frames, loop_min_gap=20)
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    _, parallel = run(frames, loop_min_gap=20)
+    np.testing.assert_array_equal(serial, parallel)
+
+
+def test_per_point_threads_follow_openmp(monkeypatch):
+    from semmap.registration.online import point_threads
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert point_threads() == 3
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert point_threads() == len(os.sched_getaffinity(0))
+
+
+def test_loop_candidates_facing_away_are_not_verified(frames, monkeypatch):
+    from semmap.registration.online import Online
+
+    checked = []
+    verify = Online._verify_loop
+
+    def spy(self, j, new, estimate, drift):
+        checked.append(self._view_angle(j, new, drift > self.online.loop_max_correction_m))
+        return verify(self, j, new, estimate, drift)
+
+    monkeypatch.setattr(Online, "_verify_loop", spy)
+    registrar, _ = run(frames, loop_min_gap=20, loop_max_view_deg=180.0)
+    every = list(checked)
+    checked.clear()
+    facing, _ = run(frames, loop_min_gap=20, loop_max_view_deg=45.0)
+    assert max(every) > 45.0 and checked and max(checked) <= 45.0 and len(checked) < len(every)
+    assert facing.loop_closures > 0
+
+
 def test_without_loop_candidates_no_loop_is_closed(frames):
     registrar, _ = run(frames[:20], loop_candidates=0, loop_min_gap=5)
     assert registrar.loop_closures == 0
@@ -87,7 +124,8 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
                                           ("loop_optimise_m", -1.0), ("loop_leaves", []), ("loop_drift_per_m", -0.1),
-                                          ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0)])
+                                          ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0),
+                                          ("loop_max_view_deg", 0.0)])
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"registration.online.{field}"):
         dataclasses.replace(OnlineConfig(), **{field: value})
