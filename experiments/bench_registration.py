@@ -12,8 +12,8 @@ row's registration settings are composed as ``semmap run scene=... registration=
 (``semmap.pipeline.register``), nothing fused. The variants that revise their poses at the end (``online``'s
 pose graph, ``multiway``) also get the ATE of the poses they streamed before (``ate_streamed_m``): what the
 graph changed. The targets are printed beside the measured values. Threads as in ``semmap run``: Open3D's OpenMP
-loops on one (``deterministic=true``), small_gicp's per-point work on those OpenMP would use (``OMP_NUM_THREADS``,
-else every core), in ``online`` and in the small_gicp backend rows alike.
+loops on one (``deterministic=true``), small_gicp's per-point work on ``registration.online.threads`` (by default
+those OpenMP would use), in ``online`` and in the small_gicp backend rows alike.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -123,7 +123,15 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     voxel = config.clouds.voxel_size
     distance = config.clouds.distance_voxels * voxel
     leaf = config.online.model_leaves[-1] * voxel
-    threads = point_threads()   # small_gicp's preprocessing on the threads online's per-point work gets
+    threads = config.online.threads or point_threads()   # as online's
+
+    def preprocess(points):
+        """``small_gicp.preprocess_points`` with its down-sampling on one thread, as ``online``'s: its parallel
+        down-sampling keeps other points from run to run. Trees and covariances on ``online``'s threads."""
+        cloud = small_gicp.voxelgrid_sampling(points, voxel)
+        tree = small_gicp.KdTree(cloud, num_threads=threads)
+        small_gicp.estimate_covariances(cloud, tree, config.online.neighbours, num_threads=threads)
+        return cloud, tree
     t_reg = o3d.t.pipelines.registration
     legacy = o3d.pipelines.registration
 
@@ -135,8 +143,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
         model.set_lru(horizon=config.online.model_horizon, clear_cycle=10)
 
         def step(points, prior, previous):
-            cloud, _ = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
-                                                    num_neighbors=config.online.neighbours, num_threads=threads)
+            cloud, _ = preprocess(points)
             pose = prior if not len(model) else np.asarray(small_gicp.align(
                 model, cloud, prior, max_correspondence_distance=config.clouds.distance_voxels * leaf,
                 max_iterations=config.online.iterations).T_target_source)
@@ -146,8 +153,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
 
     def gicp_frame():
         def step(points, prior, previous):
-            cloud, tree = small_gicp.preprocess_points(points, downsampling_resolution=voxel,
-                                                       num_neighbors=config.online.neighbours, num_threads=threads)
+            cloud, tree = preprocess(points)
             if previous is None:
                 return prior, (cloud, tree)
             (target, target_tree), last = previous

@@ -6,8 +6,8 @@ statistics (mean and covariance), and voxels no frame has touched for ``model_ho
 so the model is bounded by age and never rebuilt. Each step is guarded and fused with the odometry as in the
 other incremental variants. Each frame is preprocessed once (down-sampled, normals and covariances, k-d tree),
 and that serves its tracking, the guard, its keyframe and its loop closures. The per-point work (k-d trees,
-covariances, nearest neighbours) runs on every thread OpenMP would use (``point_threads``): each point's result is
-computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one thread: small_gicp
+covariances, nearest neighbours) runs on ``threads`` threads (by default those OpenMP would use): each point's
+result is computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one thread: small_gicp
 adds them in an order that changes with the threads, and with it the last bits of every pose.
 
 While the frames arrive, keyframes (every ``keyframe_m`` / ``keyframe_deg`` of motion) form a pose graph, each
@@ -96,18 +96,19 @@ class _Keyframe:
     features: dict[bool, tuple[o3d.geometry.PointCloud, reg.Feature]] = field(default_factory=dict)
 
 
-def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float) -> float:
+def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float,
+                threads: int = 1) -> float:
     """RMS distance (metres) from ``source``'s points (every ``RMSE_STRIDE``-th, moved by ``transformation``) to
     their nearest ``target`` points, over those within ``distance``; inf when none is."""
     points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-    _, squared = target.tree.batch_nearest_neighbor_search(points, num_threads=point_threads())
+    _, squared = target.tree.batch_nearest_neighbor_search(points, num_threads=threads)
     squared = np.asarray(squared)
     inliers = squared[squared <= distance ** 2]
     return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
 
 
 def edge_information(source: _Observation, target: _Observation, transformation: np.ndarray,
-                     distance: float) -> np.ndarray:
+                     distance: float, threads: int = 1) -> np.ndarray:
     """The 6x6 information (rotation, then translation) of a pose-graph edge registering ``source`` onto ``target``.
 
     Open3D's ``get_information_matrix_from_point_clouds`` (the information its multiway registration gives an
@@ -116,7 +117,7 @@ def edge_information(source: _Observation, target: _Observation, transformation:
     ``q``, rotation first as Open3D orders it.
     """
     moved = source.cloud.points()[:, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-    nearest, squared = target.tree.batch_nearest_neighbor_search(moved, num_threads=point_threads())
+    nearest, squared = target.tree.batch_nearest_neighbor_search(moved, num_threads=threads)
     q = target.cloud.points()[np.asarray(nearest)[np.asarray(squared) < distance ** 2], :3]
     s = q.sum(axis=0)
     cross = np.array([[0.0, -s[2], s[1]], [s[2], 0.0, -s[0]], [-s[1], s[0], 0.0]])
@@ -156,6 +157,8 @@ class Online(Registrar):
     def __init__(self, config: RegistrationSettings):
         super().__init__(config)
         self.online = config.online
+        #: Threads for the per-point work.
+        self.threads = config.online.threads or point_threads()
         self._models = self._new_models()
         self._current: _Observation | None = None
         self._last: _Observation | None = None   # the last trusted frame, for the guard's RMSE
@@ -183,11 +186,10 @@ class Online(Registrar):
 
     def _observe(self, frame: Frame) -> _Observation:
         points, _ = back_project(frame, np.eye(4), self.config.clouds.max_depth, self.config.clouds.stride)
-        # One thread: small_gicp's parallel down-sampling keeps other points than its serial one.
+        # One thread: small_gicp's parallel down-sampling keeps other points from one run to the next.
         cloud = small_gicp.voxelgrid_sampling(points, self.config.clouds.voxel_size)
-        threads = point_threads()
-        tree = small_gicp.KdTree(cloud, num_threads=threads)
-        small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours, num_threads=threads)
+        tree = small_gicp.KdTree(cloud, num_threads=self.threads)
+        small_gicp.estimate_normals_covariances(cloud, tree, self.online.neighbours, num_threads=self.threads)
         return _Observation(cloud, tree)
 
     def _register(self, frame, prior):
@@ -209,7 +211,7 @@ class Online(Registrar):
     def _rmse(self, observation: _Observation, pose: np.ndarray) -> float:
         """Inlier RMSE (metres) of ``observation`` at ``pose`` against the last trusted frame's points."""
         return inlier_rmse(observation, self._last, np.linalg.inv(self._last_pose) @ pose,
-                           self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
+                           self.config.clouds.distance_voxels * self.config.clouds.voxel_size, self.threads)
 
     @property
     def fuses_odometry(self) -> bool:
@@ -306,7 +308,7 @@ class Online(Registrar):
 
     def _edge_information(self, source: _Observation, target: _Observation, transformation: np.ndarray) -> np.ndarray:
         return edge_information(source, target, transformation,
-                                self.config.clouds.distance_voxels * self.config.clouds.voxel_size)
+                                self.config.clouds.distance_voxels * self.config.clouds.voxel_size, self.threads)
 
     def _verify_loop(self, j: int, new: _Keyframe, estimate: np.ndarray,
                      drift: float) -> tuple[np.ndarray, float, float] | None:
@@ -342,7 +344,7 @@ class Online(Registrar):
         if fitness < online.loop_min_fitness or not self._within_bounds(estimate, transformation, drift, wide):
             return None
         rmse = inlier_rmse(source, self._keyframes[j].observation, transformation,
-                           self.config.clouds.distance_voxels * voxel)
+                           self.config.clouds.distance_voxels * voxel, self.threads)
         return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
 
     def _within_bounds(self, estimate: np.ndarray, transformation: np.ndarray, drift: float, wide: bool) -> bool:

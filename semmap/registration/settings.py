@@ -271,6 +271,11 @@ class OnlineConfig:
     neighbours: int = 10
     #: GICP iterations per model.
     iterations: int = 20
+    #: Threads for the per-point work (k-d trees, covariances, nearest neighbours), whose results do not depend
+    #: on their number; 0 takes those OpenMP would use (``OMP_NUM_THREADS``, which a sweep sets to 1 per job,
+    #: else every core). GICP's sums stay on one thread: small_gicp adds them in an order that changes with the
+    #: threads.
+    threads: int = 0
     #: A new keyframe once the camera has moved this far (metres) from the last keyframe ...
     keyframe_m: float = 0.3
     #: ... or turned this far (degrees).
@@ -327,8 +332,8 @@ class OnlineConfig:
         if not self.model_leaves or any(leaf <= 0 for leaf in self.model_leaves):
             raise ValueError("registration.online.model_leaves must be positive voxel sizes, got "
                              f"{self.model_leaves!r}")
-        for name, low in (("model_horizon", 1), ("neighbours", 3), ("iterations", 1), ("loop_min_gap", 1),
-                          ("loop_candidates", 0)):
+        for name, low in (("model_horizon", 1), ("neighbours", 3), ("iterations", 1), ("threads", 0),
+                          ("loop_min_gap", 1), ("loop_candidates", 0)):
             if getattr(self, name) < low:
                 raise ValueError(f"registration.online.{name} must be >= {low}, got {getattr(self, name)!r}")
         if not self.loop_leaves or any(leaf <= 0 for leaf in self.loop_leaves):

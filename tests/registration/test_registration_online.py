@@ -71,19 +71,19 @@ def test_the_spin_closes_loops_and_every_frame_moves_with_its_keyframe(frames):
     assert ate(poses, frames) < 0.02
 
 
-def test_the_poses_do_not_depend_on_the_per_point_threads(frames, monkeypatch):
-    monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    _, serial = run(frames, loop_min_gap=20)
-    monkeypatch.setenv("OMP_NUM_THREADS", "2")
-    _, parallel = run(frames, loop_min_gap=20)
-    np.testing.assert_array_equal(serial, parallel)
+def test_the_poses_do_not_depend_on_the_per_point_threads(frames):
+    serial, one = run(frames, loop_min_gap=20, threads=1)
+    parallel, two = run(frames, loop_min_gap=20, threads=2)
+    assert (serial.threads, parallel.threads) == (1, 2)
+    np.testing.assert_array_equal(one, two)
 
 
-def test_per_point_threads_follow_openmp(monkeypatch):
+def test_per_point_threads_follow_openmp_by_default(monkeypatch):
     from semmap.registration.online import point_threads
 
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     assert point_threads() == 3
+    assert make_registrar(RegistrationConfig(method="online")).threads == 3
     monkeypatch.delenv("OMP_NUM_THREADS")
     assert point_threads() == len(os.sched_getaffinity(0))
 
@@ -125,7 +125,7 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
                                           ("loop_optimise_m", -1.0), ("loop_leaves", []), ("loop_drift_per_m", -0.1),
                                           ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0),
-                                          ("loop_max_view_deg", 0.0)])
+                                          ("loop_max_view_deg", 0.0), ("threads", -1)])
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"registration.online.{field}"):
         dataclasses.replace(OnlineConfig(), **{field: value})
