@@ -13,7 +13,7 @@ row's registration settings are composed as ``semmap run scene=... registration=
 pose graph, ``multiway``) also get the ATE of the poses they streamed before (``ate_streamed_m``): what the
 graph changed. The targets are printed beside the measured values. Threads as in ``semmap run``: Open3D's OpenMP
 loops on one (``deterministic=true``), small_gicp's per-point work on ``registration.online.threads`` (by default
-those OpenMP would use), in ``online`` and in the small_gicp backend rows alike.
+OpenMP's as the process started), in ``online`` and in the small_gicp backend rows alike.
 
 Open3D's FGR draws its tuple test from Open3D's global random generator, unseeded a different draw in every
 process. Before each variant the bench seeds it as ``semmap run`` does (``seed``, 0 by default), so a row is
@@ -43,7 +43,7 @@ from semmap.geometry import back_project
 from semmap.pipeline import PipelineConfig, openmp_threads, register
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
-from semmap.registration.online import point_threads
+from semmap.registration.online import DEFAULT_THREADS
 from semmap.reports import checkout_commit
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -123,7 +123,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     voxel = config.clouds.voxel_size
     distance = config.clouds.distance_voxels * voxel
     leaf = config.online.model_leaves[-1] * voxel
-    threads = config.online.threads or point_threads()   # as online's
+    threads = config.online.threads or DEFAULT_THREADS   # as online's
 
     def preprocess(points):
         """``small_gicp.preprocess_points`` with its down-sampling on one thread, as ``online``'s: its parallel

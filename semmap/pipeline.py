@@ -12,6 +12,7 @@ import ctypes
 import ctypes.util
 import json
 import logging
+import os
 import resource
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -134,7 +135,12 @@ register_schema("pipeline_schema", PipelineConfig)
 
 
 def openmp_threads(n: int) -> None:
-    """Set the OpenMP thread count of this thread's later parallel regions (Open3D links the system libgomp)."""
+    """Run Open3D's later parallel loops on ``n`` threads.
+
+    Open3D sizes each loop by ``omp_get_max_threads()`` only where ``OMP_NUM_THREADS`` is set, and by the cores
+    otherwise, so both are set: this thread's OpenMP count (Open3D links the system libgomp) and the variable.
+    """
+    os.environ["OMP_NUM_THREADS"] = str(n)
     name = ctypes.util.find_library("gomp") or "libgomp.so.1"
     try:
         ctypes.CDLL(name).omp_set_num_threads(n)

@@ -19,10 +19,14 @@ VOLATILE = ("frames_per_s", "peak_rss_mb", "seconds")
 
 
 def run(tmp_path, name, threads, *extra):
+    """``semmap run`` with ``OMP_NUM_THREADS=threads`` (None: unset, as in a shell that never set it)."""
     out = tmp_path / name
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    if threads is not None:
+        env["OMP_NUM_THREADS"] = str(threads)
     proc = subprocess.run([sys.executable, "-m", "semmap.cli", "run", "registration=fgr_icp", "detector=lift2d",
                            *SMALL, *extra, f"hydra.run.dir={out}"], capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "OMP_NUM_THREADS": str(threads)})
+                          env=env)
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     for key in VOLATILE:
@@ -34,6 +38,7 @@ def test_repeated_runs_and_thread_counts_give_identical_results(tmp_path):
     first = run(tmp_path, "a", 1)
     assert run(tmp_path, "b", 1) == first
     assert run(tmp_path, "c", 2) == first
+    assert run(tmp_path, "d", None) == first
 
 
 def test_a_different_seed_gives_different_noise_and_so_a_different_trajectory(tmp_path):

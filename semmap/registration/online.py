@@ -6,7 +6,7 @@ statistics (mean and covariance), and voxels no frame has touched for ``model_ho
 so the model is bounded by age and never rebuilt. Each step is guarded and fused with the odometry as in the
 other incremental variants. Each frame is preprocessed once (down-sampled, normals and covariances, k-d tree),
 and that serves its tracking, the guard, its keyframe and its loop closures. The per-point work (k-d trees,
-covariances, nearest neighbours) runs on ``threads`` threads (by default those OpenMP would use): each point's
+covariances, nearest neighbours) runs on ``threads`` threads (by default OpenMP's, ``DEFAULT_THREADS``): each point's
 result is computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one thread: small_gicp
 adds them in an order that changes with the threads, and with it the last bits of every pose.
 
@@ -57,13 +57,18 @@ LOOP_ITERATIONS = 30
 LOOP_MAPS = 64
 
 
-def point_threads() -> int:
-    """The threads for per-point work, as OpenMP would choose them: ``OMP_NUM_THREADS`` where it is set (a sweep
-    sets 1 per job), else every core this process may run on."""
+def default_threads(environ=os.environ) -> int:
+    """The threads OpenMP takes by default: ``OMP_NUM_THREADS`` where it is set (a sweep sets 1 per job), else
+    every core this process may run on."""
     try:
-        return max(int(os.environ["OMP_NUM_THREADS"].split(",")[0]), 1)
+        return max(int(environ["OMP_NUM_THREADS"].split(",")[0]), 1)
     except (KeyError, ValueError):
         return len(os.sched_getaffinity(0))
+
+
+#: ``registration.online.threads=0``'s threads: OpenMP's default as the process started, before ``semmap run``
+#: sets ``OMP_NUM_THREADS=1`` for Open3D (``semmap.pipeline.openmp_threads``).
+DEFAULT_THREADS = default_threads()
 
 
 @dataclass(eq=False)
@@ -158,7 +163,7 @@ class Online(Registrar):
         super().__init__(config)
         self.online = config.online
         #: Threads for the per-point work.
-        self.threads = config.online.threads or point_threads()
+        self.threads = config.online.threads or DEFAULT_THREADS
         self._models = self._new_models()
         self._current: _Observation | None = None
         self._last: _Observation | None = None   # the last trusted frame, for the guard's RMSE

@@ -272,9 +272,9 @@ class OnlineConfig:
     #: GICP iterations per model.
     iterations: int = 20
     #: Threads for the per-point work (k-d trees, covariances, nearest neighbours), whose results do not depend
-    #: on their number; 0 takes those OpenMP would use (``OMP_NUM_THREADS``, which a sweep sets to 1 per job,
-    #: else every core). GICP's sums stay on one thread: small_gicp adds them in an order that changes with the
-    #: threads.
+    #: on their number; 0 takes OpenMP's default as the process started (``OMP_NUM_THREADS``, which a sweep sets
+    #: to 1 per job, else every core). GICP's sums stay on one thread: small_gicp adds them in an order that
+    #: changes with the threads.
     threads: int = 0
     #: A new keyframe once the camera has moved this far (metres) from the last keyframe ...
     keyframe_m: float = 0.3

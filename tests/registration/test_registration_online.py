@@ -78,14 +78,12 @@ def test_the_poses_do_not_depend_on_the_per_point_threads(frames):
     np.testing.assert_array_equal(one, two)
 
 
-def test_per_point_threads_follow_openmp_by_default(monkeypatch):
-    from semmap.registration.online import point_threads
+def test_per_point_threads_default_to_openmps():
+    from semmap.registration.online import DEFAULT_THREADS, default_threads
 
-    monkeypatch.setenv("OMP_NUM_THREADS", "3")
-    assert point_threads() == 3
-    assert make_registrar(RegistrationConfig(method="online")).threads == 3
-    monkeypatch.delenv("OMP_NUM_THREADS")
-    assert point_threads() == len(os.sched_getaffinity(0))
+    assert default_threads({"OMP_NUM_THREADS": "3"}) == 3
+    assert default_threads({}) == len(os.sched_getaffinity(0))
+    assert make_registrar(RegistrationConfig(method="online")).threads == DEFAULT_THREADS
 
 
 def test_loop_candidates_facing_away_are_not_verified(frames, monkeypatch):
