@@ -75,6 +75,7 @@ def evaluate(config: RegistrationConfig, frames, times_window: bool, seed: int) 
     row = {"method": config.method, "seed": seed, "frames": len(frames),
            **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
            "failures": registrar.failures, "loop_closures": getattr(registrar, "loop_closures", 0),
+           "loop_checks": getattr(registrar, "loop_checks", np.nan),
            "frames_per_s": len(frames) / registered.seconds}
     if registrar.batch:   # the streamed poses before finish() revised them: what the pose graph changed
         row["ate_streamed_m"] = trajectory_errors(Trajectory(registered.stamps, registered.streamed), truth).ate_rmse_m
@@ -224,7 +225,8 @@ def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
 REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m", "rpe_trans_m",
-                  "rpe_rot_deg", "failures", "loop_closures", "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
+                  "rpe_rot_deg", "failures", "loop_closures", "loop_checks", "frames_per_s",
+                  "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
 
 def report_columns(table: pd.DataFrame) -> pd.DataFrame:

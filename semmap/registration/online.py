@@ -176,6 +176,7 @@ class Online(Registrar):
         self._pending = False   # loop edges added since the graph was last optimised
         self._mapped: list[_Keyframe] = []   # the keyframes whose loop maps are kept, least recently used first
         self._loop_travelled = 0.0   # the path driven when the last loop closed
+        self.loop_checks = 0   # loop candidates verified
         self.loop_closures = 0
         self.corrections = 0
 
@@ -289,6 +290,7 @@ class Online(Registrar):
                 continue
             old = self._keyframes[j]
             estimate = np.linalg.inv(old.pose) @ new.pose
+            self.loop_checks += 1
             verified = self._verify_loop(j, new, estimate, drift)
             if verified is None:
                 continue
@@ -438,6 +440,6 @@ class Online(Registrar):
     def finish(self) -> np.ndarray:
         if self._pending:
             self._optimise()
-        log.info("online: %d keyframes, %d loop closures, %d corrections", len(self._keyframes), self.loop_closures,
-                 self.corrections)
+        log.info("online: %d keyframes, %d loop candidates verified, %d loop closures, %d corrections",
+                 len(self._keyframes), self.loop_checks, self.loop_closures, self.corrections)
         return self._final_poses()

@@ -102,6 +102,7 @@ def test_loop_candidates_facing_away_are_not_verified(frames, monkeypatch):
     checked.clear()
     facing, _ = run(frames, loop_min_gap=20, loop_max_view_deg=45.0)
     assert max(every) > 45.0 and checked and max(checked) <= 45.0 and len(checked) < len(every)
+    assert facing.loop_checks == len(checked)
     assert facing.loop_closures > 0
 
 
