@@ -288,8 +288,8 @@ class OnlineConfig:
     loop_candidates: int = 3
     #: ... each verified only if its camera faces within this many degrees of the new keyframe's (for the wide
     #: check, the camera of one keyframe of its submap): views turned further apart than about the camera's field
-    #: of view share too little to pass ``loop_min_fitness`` (on the twins most candidates are such views, and
-    #: skipping them lost no loop: reports/registration.md, "Loop candidates facing away"). 180 verifies every
+    #: of view share too little to pass ``loop_min_fitness`` (what skipping them saved and lost on the twins:
+    #: reports/registration.md, "Per-point threads and loop candidates facing away"). 180 verifies every
     #: candidate.
     loop_max_view_deg: float = 75.0
     #: The drift the estimate may gather per metre driven: the bound on how far two keyframes may be off against
