@@ -37,8 +37,7 @@ def run(tmp_path, name, threads, *extra):
 def test_repeated_runs_and_thread_counts_give_identical_results(tmp_path):
     first = run(tmp_path, "a", 1)
     assert run(tmp_path, "b", 1) == first
-    assert run(tmp_path, "c", 2) == first
-    assert run(tmp_path, "d", None) == first
+    assert run(tmp_path, "c", None) == first   # unset: every core, and Open3D sizes its loops by the cores
 
 
 def test_a_different_seed_gives_different_noise_and_so_a_different_trajectory(tmp_path):

@@ -55,12 +55,16 @@ def test_the_cards_training_counts_are_those_of_the_training_layouts():
     the counts its layouts give, drawn again."""
     counted = [load_card(name) for name in BUNDLED if (load_card(name)["class_prior"] or {}).get("kind") == "counts"]
     assert {card["name"] for card in counted} >= {"geometric", "bev"}
+    drawn = {}   # cards trained on the same layouts share one draw
     for card in counted:
         prior = card["class_prior"]
         assert prior["layout_version"] == LAYOUT_VERSION, f"{card['name']} was fitted on older layouts"
         assert prior["seeds"] == card["training_data"]["train_seeds"]
-        config = parse_room_config([f"{k}={v}" for k, v in prior["layout"].items()])
-        assert prior["counts"] == class_counts(range(prior["seeds"][0], prior["seeds"][1] + 1), config)
+        key = (tuple(prior["seeds"]), tuple(sorted(prior["layout"].items())))
+        if key not in drawn:
+            config = parse_room_config([f"{k}={v}" for k, v in prior["layout"].items()])
+            drawn[key] = class_counts(range(prior["seeds"][0], prior["seeds"][1] + 1), config)
+        assert prior["counts"] == drawn[key], card["name"]
     assert _training_prior().shape == (len(OBJECT_CLASSES),)
 
 
