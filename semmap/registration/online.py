@@ -6,9 +6,9 @@ statistics (mean and covariance), and voxels no frame has touched for ``model_ho
 so the model is bounded by age and never rebuilt. Each step is guarded and fused with the odometry as in the
 other incremental variants. Each frame is preprocessed once (down-sampled, normals and covariances, k-d tree),
 and that serves its tracking, the guard, its keyframe and its loop closures. The per-point work (k-d trees,
-covariances, nearest neighbours) runs on ``threads`` threads (by default OpenMP's, ``DEFAULT_THREADS``): each point's
-result is computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one thread: small_gicp
-adds them in an order that changes with the threads, and with it the last bits of every pose.
+covariances, nearest neighbours) runs on ``threads`` threads (by default OpenMP's, ``DEFAULT_THREADS``): each
+point's result is computed alone, so the poses do not depend on the thread count. GICP's own sums stay on one
+thread: small_gicp adds them in an order that changes with the threads, and with it the last bits of every pose.
 
 While the frames arrive, keyframes (every ``keyframe_m`` / ``keyframe_deg`` of motion) form a pose graph, each
 joined to the previous one by the tracked motion. A new keyframe whose view constrains every motion
@@ -393,8 +393,9 @@ class Online(Registrar):
     def _loop_maps(self, j: int, wide: bool) -> list[tuple[float, small_gicp.GaussianVoxelMap]]:
         """Keyframe ``j``'s loop-check voxel maps in its own frame, coarse to fine, each with its leaf (in voxel
         sizes). Wide: its submap, one map per ``loop_leaves`` leaf, of its observation and those of the
-        ``loop_submap_keyframes`` keyframes on either side placed by the graph's poses. Narrow: its own observation at the finest leaf. Built once; the maps of at most
-        ``LOOP_MAPS`` keyframes are kept (the least recently verified are dropped)."""
+        ``loop_submap_keyframes`` keyframes on either side placed by the graph's poses. Narrow: its own observation
+        at the finest leaf. Built once; the maps of at most ``LOOP_MAPS`` keyframes are kept (the least recently
+        verified are dropped)."""
         keyframe = self._keyframes[j]
         if wide not in keyframe.loop_maps:
             leaves = self.online.loop_leaves if wide else self.online.loop_leaves[-1:]

@@ -345,7 +345,8 @@ class OnlineConfig:
             raise ValueError("registration.online.loop_drift_per_m and registration.online.loop_submap_keyframes "
                              f"must be >= 0, got {self.loop_drift_per_m!r} and {self.loop_submap_keyframes!r}")
         if not 0 < self.loop_max_view_deg <= 180:
-            raise ValueError(f"registration.online.loop_max_view_deg must be in (0, 180], got {self.loop_max_view_deg!r}")
+            raise ValueError("registration.online.loop_max_view_deg must be in (0, 180], got "
+                             f"{self.loop_max_view_deg!r}")
         for name in ("keyframe_m", "keyframe_deg", "loop_radius_m", "loop_max_correction_m", "loop_max_correction_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.online.{name} must be > 0, got {getattr(self, name)!r}")
