@@ -43,7 +43,7 @@ from semmap.geometry import back_project
 from semmap.pipeline import PipelineConfig, openmp_threads, register
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
 from semmap.registration.clouds import MIN_POINTS, frame_cloud
-from semmap.registration.online import DEFAULT_THREADS
+from semmap.registration.online import per_point_threads
 from semmap.reports import checkout_commit
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
@@ -124,11 +124,12 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     voxel = config.clouds.voxel_size
     distance = config.clouds.distance_voxels * voxel
     leaf = config.online.model_leaves[-1] * voxel
-    threads = config.online.threads or DEFAULT_THREADS   # as online's
+    threads = per_point_threads(config.online)
 
     def preprocess(points):
-        """``small_gicp.preprocess_points`` with its down-sampling on one thread, as ``online``'s: its parallel
-        down-sampling keeps other points from run to run. Trees and covariances on ``online``'s threads."""
+        """What ``small_gicp.preprocess_points`` does, prepared as ``online`` prepares its clouds: down-sampled by
+        ``voxelgrid_sampling`` on one thread (the parallel one keeps other points from run to run), trees and
+        covariances on ``online``'s threads."""
         cloud = small_gicp.voxelgrid_sampling(points, voxel)
         tree = small_gicp.KdTree(cloud, num_threads=threads)
         small_gicp.estimate_covariances(cloud, tree, config.online.neighbours, num_threads=threads)

@@ -42,7 +42,7 @@ import small_gicp
 from semmap.geometry import back_project
 from semmap.registration.base import Registrar, pose_difference
 from semmap.registration.clouds import MIN_POINTS
-from semmap.registration.settings import RegistrationSettings
+from semmap.registration.settings import OnlineConfig, RegistrationSettings
 from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate
 from semmap.types import Frame
 
@@ -69,6 +69,11 @@ def default_threads(environ=os.environ) -> int:
 #: ``registration.online.threads=0``'s threads: OpenMP's default as the process started, before ``semmap run``
 #: sets ``OMP_NUM_THREADS=1`` for Open3D (``semmap.pipeline.openmp_threads``).
 DEFAULT_THREADS = default_threads()
+
+
+def per_point_threads(online: OnlineConfig) -> int:
+    """The threads ``online``'s per-point work runs on: ``online.threads``, or ``DEFAULT_THREADS`` for 0."""
+    return online.threads or DEFAULT_THREADS
 
 
 @dataclass(eq=False)
@@ -163,7 +168,7 @@ class Online(Registrar):
         super().__init__(config)
         self.online = config.online
         #: Threads for the per-point work.
-        self.threads = config.online.threads or DEFAULT_THREADS
+        self.threads = per_point_threads(config.online)
         self._models = self._new_models()
         self._current: _Observation | None = None
         self._last: _Observation | None = None   # the last trusted frame, for the guard's RMSE
@@ -286,7 +291,7 @@ class Online(Registrar):
                 candidates.append((distance, j, drift))
         optimise = False
         for _, j, drift in sorted(candidates)[:online.loop_candidates]:
-            if self._view_angle(j, new, drift > online.loop_max_correction_m) > online.loop_max_view_deg:
+            if self._view_angle(j, new, self._wide(drift)) > online.loop_max_view_deg:
                 continue
             old = self._keyframes[j]
             estimate = np.linalg.inv(old.pose) @ new.pose
@@ -305,6 +310,10 @@ class Online(Registrar):
             log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), fitness %.2f, correction %.3f m "
                       "%.2f deg", k, new.frame, j, old.frame, fitness, moved_m, moved_deg)
         return optimise
+
+    def _wide(self, drift: float) -> bool:
+        """Whether a loop candidate whose relative pose may have drifted by ``drift`` gets the wide check."""
+        return drift > self.online.loop_max_correction_m
 
     def _view_angle(self, j: int, new: _Keyframe, wide: bool) -> float:
         """The angle (degrees) between keyframe ``new``'s optical axis and the nearest of keyframe ``j``'s (with
@@ -329,7 +338,7 @@ class Online(Registrar):
         FGR's alignment of the two. Otherwise it is narrow: the finest leaf against keyframe ``j`` alone, within
         ``loop_max_correction_m``.
         """
-        wide = drift > self.online.loop_max_correction_m
+        wide = self._wide(drift)
         verified = self._loop_fit(j, new.observation, estimate, estimate, drift, wide)
         if verified is None and wide and self.online.loop_global:
             start = self._global_start(j, new, estimate, drift)

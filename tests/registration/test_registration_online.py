@@ -93,7 +93,7 @@ def test_loop_candidates_facing_away_are_not_verified(frames, monkeypatch):
     verify = Online._verify_loop
 
     def spy(self, j, new, estimate, drift):
-        checked.append(self._view_angle(j, new, drift > self.online.loop_max_correction_m))
+        checked.append(self._view_angle(j, new, self._wide(drift)))
         return verify(self, j, new, estimate, drift)
 
     monkeypatch.setattr(Online, "_verify_loop", spy)
