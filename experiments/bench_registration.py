@@ -218,14 +218,39 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
 
 
 def with_reference_ratio(table: pd.DataFrame) -> pd.DataFrame:
-    """Each row's time per frame over that of small_gicp's frame-to-model tracker on the same scene's frames."""
-    reference = table[table["method"] == "backend: small_gicp VGICP, frame to model"].set_index("scene")["frames_per_s"]
-    ratio = table["scene"].map(reference) / table["frames_per_s"]
-    return table.assign(time_vs_small_gicp=ratio)
+    """Each row's time per frame over that of small_gicp's frame-to-model tracker on the same frames (the same
+    scene and frames seed)."""
+    keys = [key for key in ("scene", "frames_seed") if key in table]
+    reference = table.loc[table["method"] == "backend: small_gicp VGICP, frame to model", [*keys, "frames_per_s"]]
+    matched = table[keys].merge(reference.rename(columns={"frames_per_s": "reference"}), on=keys, how="left")
+    return table.assign(time_vs_small_gicp=matched["reference"].to_numpy() / table["frames_per_s"])
+
+
+def twin_kind(scene: str) -> str:
+    """``twin house_3`` -> ``house``: the kind of twin a row's scene is (BenchBot's environment name)."""
+    return scene.removeprefix("twin ").rsplit("_", 1)[0]
+
+
+def twin_means(twins: pd.DataFrame, seed: int) -> list[pd.DataFrame]:
+    """Per kind of twin (minirooms, houses) with more than one draw: each variant's mean over its twins and frame
+    draws (the rows of Open3D's generator seeded with ``seed``), as the targets are stated per kind."""
+    first = twins[twins["seed"] == seed]
+    keys = ["method", "settings"] if "settings" in first else ["method"]
+    means = []
+    for kind, rows in first.groupby(first["scene"].map(twin_kind), sort=False):
+        n_twins = rows["scene"].nunique()
+        n_draws = rows["frames_seed"].nunique() if "frames_seed" in rows else 1
+        if n_twins * n_draws < 2:
+            continue
+        draws = f" x {n_draws} frame draws" if n_draws > 1 else ""
+        mean = rows.groupby(keys, sort=False, dropna=False).mean(numeric_only=True).reset_index()
+        means.append(mean.assign(scene=f"mean of {n_twins} {kind} twins{draws} (seed {seed})").drop(
+            columns=["frames_seed"], errors="ignore"))
+    return means
 
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m", "rpe_trans_m",
+REPORT_COLUMNS = ("scene", "frames_seed", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m", "rpe_trans_m",
                   "rpe_rot_deg", "failures", "loop_closures", "loop_checks", "frames_per_s",
                   "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
@@ -247,6 +272,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="seeds of Open3D's generator for the variants it decides (" + ", ".join(RANDOM_METHODS)
                              + ", and any that fits planes by RANSAC), each run on the same frames; the others "
                              "run with the first")
+    parser.add_argument("--frame-seeds", nargs="+", type=int, default=[0],
+                        help="twins: render each twin's frames with each of these seeds (the sensor's noise and the "
+                             "odometry's drift are drawn anew, the path is the same) and run every variant on each "
+                             "draw; the mean rows then average over all draws")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
                         help="Hydra overrides for every run, e.g. --set registration.clouds.max_depth=5")
     parser.add_argument("--ablate", nargs="+", default=[], metavar="KEY=VALUE;KEY=VALUE",
@@ -268,23 +297,27 @@ def main(argv: list[str] | None = None) -> int:
     if args.only != "tum":
         for twin in args.twins:
             scene = compose_config("config", [f"scene={twin}"], PipelineConfig).scene
-            source = open_source(scene, PathConfig(max_frames=args.frames), seed=0, cache=FrameCacheConfig())
-            log.info("rendering %d frames of the twin %s", source.n_frames, twin)
-            frames = [source.frame(i) for i in range(source.n_frames)]
-            if all(f.pose_odom is not None for f in frames):
-                rows.append({"scene": f"twin {twin}", **ceiling_row(frames, registration_config(twin, "icp",
-                                                                                                 args.overrides))})
-            if twin in args.backends:
-                log.info("twin %s: tracking backends", twin)
-                rows += [{"scene": f"twin {twin}", **row}
-                         for row in backend_rows(frames, registration_config(twin, "online", args.overrides))]
-            for method in args.methods:
-                for settings in ("", *args.ablate):
-                    config = registration_config(twin, method, args.overrides + [s for s in settings.split(";") if s])
-                    for seed in seeds_of(config, args.seeds):
-                        log.info("twin %s: %s %s(seed %d)", twin, method, settings and settings + " ", seed)
-                        rows.append({"scene": f"twin {twin}", "settings": settings or "as configured",
-                                     **evaluate(config, frames, True, seed)})
+            for frame_seed in args.frame_seeds:
+                source = open_source(scene, PathConfig(max_frames=args.frames), seed=frame_seed,
+                                     cache=FrameCacheConfig())
+                log.info("rendering %d frames of the twin %s (frames seed %d)", source.n_frames, twin, frame_seed)
+                frames = [source.frame(i) for i in range(source.n_frames)]
+                label = {"scene": f"twin {twin}", "frames_seed": frame_seed}
+                if all(f.pose_odom is not None for f in frames):
+                    rows.append({**label, **ceiling_row(frames, registration_config(twin, "icp", args.overrides))})
+                if twin in args.backends:
+                    log.info("twin %s: tracking backends", twin)
+                    rows += [{**label, **row}
+                             for row in backend_rows(frames, registration_config(twin, "online", args.overrides))]
+                for method in args.methods:
+                    for settings in ("", *args.ablate):
+                        config = registration_config(twin, method,
+                                                     args.overrides + [s for s in settings.split(";") if s])
+                        for seed in seeds_of(config, args.seeds):
+                            log.info("twin %s (frames seed %d): %s %s(seed %d)", twin, frame_seed, method,
+                                     settings and settings + " ", seed)
+                            rows.append({**label, "settings": settings or "as configured",
+                                         **evaluate(config, frames, True, seed)})
     if args.only != "twin":
         tum = open_source(SceneSpec(name="tum_fr3_cabinet", kind="tum"))
         tum_frames = [tum.frame(i) for i in range(tum.n_frames)]
@@ -300,12 +333,8 @@ def main(argv: list[str] | None = None) -> int:
                                  **evaluate(config, tum_frames, False, seed)})
     table = with_reference_ratio(pd.DataFrame(rows)) if rows else pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
-    if len(args.twins) > 1 and len(twins):
-        first = twins[twins["seed"] == args.seeds[0]]
-        keys = ["method", "settings"] if "settings" in first else ["method"]
-        mean = first.groupby(keys, sort=False, dropna=False).mean(numeric_only=True).reset_index()
-        table = pd.concat([table, mean.assign(scene=f"mean of {len(args.twins)} twins (seed {args.seeds[0]})")],
-                          ignore_index=True)
+    if len(twins):
+        table = pd.concat([table, *twin_means(twins, args.seeds[0])], ignore_index=True)
     if len(args.seeds) > 1 and rows:
         spread = seed_spread(table[~table["scene"].str.startswith("mean")])
         sys.stdout.write(f"ATE of the variants with random draws over seeds {' '.join(map(str, args.seeds))} "
@@ -330,7 +359,8 @@ def seeds_of(config: RegistrationConfig, seeds: list[int]) -> list[int]:
 
 def seed_spread(table: pd.DataFrame) -> pd.DataFrame:
     """Per scene and variant run with several seeds: the ATE's mean, min and max over them, and the failures' mean."""
-    spread = table.groupby(["scene", "method"], sort=False).agg(
+    keys = ["scene", "frames_seed", "method"] if "frames_seed" in table else ["scene", "method"]
+    spread = table.groupby(keys, sort=False, dropna=False).agg(
         seeds=("seed", "size"), ate_mean_m=("ate_rmse_m", "mean"), ate_min_m=("ate_rmse_m", "min"),
         ate_max_m=("ate_rmse_m", "max"), ate_aligned_mean_m=("ate_aligned_rmse_m", "mean"),
         failures_mean=("failures", "mean")).reset_index()

@@ -176,6 +176,25 @@ def test_the_registration_bench_repeats_every_variant_that_ransac_decides_over_t
     assert seeds_of(levelled, [4, 5]) == [4, 5]
 
 
+def test_the_registration_bench_averages_each_kind_of_twin_over_its_frame_draws_and_keeps_the_kinds_apart():
+    import pandas as pd
+
+    bench = _script("bench_registration")
+    rows = [{"scene": f"twin {twin}", "frames_seed": draw, "method": "online", "settings": "as configured", "seed": 0,
+             "ate_rmse_m": ate, "frames_per_s": 10.0}
+            for twin, draw, ate in [("miniroom_1", 0, 0.01), ("miniroom_1", 1, 0.03), ("miniroom_2", 0, 0.02),
+                                    ("miniroom_2", 1, 0.04), ("house_1", 0, 0.5)]]
+    rows.append({**rows[0], "method": "backend: small_gicp VGICP, frame to model", "frames_per_s": 20.0})
+    table = bench.with_reference_ratio(pd.DataFrame(rows))
+    assert table["time_vs_small_gicp"].iloc[0] == 2.0        # the reference on the same frames ...
+    assert table["time_vs_small_gicp"].iloc[1:5].isna().all()  # ... and none on another draw or twin
+    means = bench.twin_means(table[table["method"] == "online"], 0)
+    assert len(means) == 1   # one house draw is no mean
+    mean = means[0].iloc[0]
+    assert mean["scene"] == "mean of 2 miniroom twins x 2 frame draws (seed 0)"
+    assert mean["ate_rmse_m"] == pytest.approx(0.025)
+
+
 def test_the_demo_block_keeps_the_runs_summary_the_scores_and_the_first_class_rows():
     run_log = ("[2026][semmap.pipeline][INFO] - miniroom_1 / online / lift2d: 300 frames at 7.2 frames/s; ATE 0.02 m\n"
                "[2026][semmap.pipeline][INFO] - time per stage: source 26.7 s\n[2026][semmap][INFO] - other\n")
