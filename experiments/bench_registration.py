@@ -47,7 +47,6 @@ from semmap.registration.online import per_point_threads
 from semmap.reports import checkout_commit
 from semmap.sources import open_source
 from semmap.sources.spec import SceneSpec
-from semmap.sources.synthetic.cache import FrameCacheConfig
 from semmap.sources.synthetic.paths import PathConfig
 from semmap.tables import markdown
 from semmap.types import Trajectory
@@ -277,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                              "odometry's drift are drawn anew, the path is the same) and run every variant on each "
                              "draw; the mean rows then average over all draws")
     parser.add_argument("--set", dest="overrides", nargs="+", default=[], metavar="KEY=VALUE",
-                        help="Hydra overrides for every run, e.g. --set registration.clouds.max_depth=5")
+                        help="Hydra overrides for every run, e.g. --set registration.clouds.max_depth=5 "
+                             "frame_cache.max_gb=40")
     parser.add_argument("--ablate", nargs="+", default=[], metavar="KEY=VALUE;KEY=VALUE",
                         help="twins: also run every method with each of these settings (overrides joined by ';', "
                              "on top of --set), each row labelled with its settings; e.g. --ablate "
@@ -296,10 +296,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     if args.only != "tum":
         for twin in args.twins:
-            scene = compose_config("config", [f"scene={twin}"], PipelineConfig).scene
+            twin_config = compose_config("config", [f"scene={twin}", *args.overrides], PipelineConfig)
             for frame_seed in args.frame_seeds:
-                source = open_source(scene, PathConfig(max_frames=args.frames), seed=frame_seed,
-                                     cache=FrameCacheConfig())
+                source = open_source(twin_config.scene, PathConfig(max_frames=args.frames), seed=frame_seed,
+                                     cache=twin_config.frame_cache)
                 log.info("rendering %d frames of the twin %s (frames seed %d)", source.n_frames, twin, frame_seed)
                 frames = [source.frame(i) for i in range(source.n_frames)]
                 label = {"scene": f"twin {twin}", "frames_seed": frame_seed}

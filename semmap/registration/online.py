@@ -19,7 +19,8 @@ since a loop last closed (``loop_drift_per_m`` times that path). Each of the nea
 keyframe alone, the finest leaf) while the drift bound is within ``loop_max_correction_m``, widely beyond it (the
 old keyframe's submap of its neighbours, coarse to fine over ``loop_leaves``, so an estimate that is decimetres
 off is pulled in). A fit that passes
-``loop_min_fitness``, the guard's RMSE and the correction bounds becomes an uncertain loop edge. A loop that
+``loop_min_fitness``, the guard's RMSE and the correction bounds, and whose overlap with the old keyframe's points
+constrains every motion (``loop_min_overlap_conditioning``), becomes an uncertain loop edge. A loop that
 corrects more than ``loop_optimise_m`` / ``loop_optimise_deg`` has the graph (Open3D's pose graph,
 Levenberg-Marquardt with a line process) optimised at once; the rest wait for ``finish()``.
 
@@ -106,15 +107,35 @@ class _Keyframe:
     features: dict[bool, tuple[o3d.geometry.PointCloud, reg.Feature]] = field(default_factory=dict)
 
 
+def _nearest_squared(source: _Observation, target: _Observation, transformation: np.ndarray,
+                     threads: int) -> np.ndarray:
+    """Squared distances (m^2) from ``source``'s every ``RMSE_STRIDE``-th point, moved by ``transformation``, to
+    the nearest ``target`` point."""
+    points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
+    return np.asarray(target.tree.batch_nearest_neighbor_search(points, num_threads=threads)[1])
+
+
+def _rmse_of(squared: np.ndarray, distance: float) -> float:
+    inliers = squared[squared <= distance ** 2]
+    return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+
+
 def inlier_rmse(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float,
                 threads: int = 1) -> float:
     """RMS distance (metres) from ``source``'s points (every ``RMSE_STRIDE``-th, moved by ``transformation``) to
     their nearest ``target`` points, over those within ``distance``; inf when none is."""
-    points = source.cloud.points()[::RMSE_STRIDE, :3] @ transformation[:3, :3].T + transformation[:3, 3]
-    _, squared = target.tree.batch_nearest_neighbor_search(points, num_threads=threads)
-    squared = np.asarray(squared)
-    inliers = squared[squared <= distance ** 2]
-    return float(np.sqrt(inliers.mean())) if len(inliers) else np.inf
+    return _rmse_of(_nearest_squared(source, target, transformation, threads), distance)
+
+
+def overlap_fit(source: _Observation, target: _Observation, transformation: np.ndarray, distance: float,
+                threads: int = 1) -> tuple[float, float]:
+    """``inlier_rmse``, and the ``plane_conditioning`` of the overlap: of the ``source`` points it measures whose
+    nearest ``target`` point is within ``distance``. A loop fit whose overlap is a floor and one wall slides along
+    the wall with a perfect RMSE, however well the rest of either view constrains the motion."""
+    squared = _nearest_squared(source, target, transformation, threads)
+    inside = squared <= distance ** 2
+    points, normals = source.cloud.points()[::RMSE_STRIDE, :3], source.cloud.normals()[::RMSE_STRIDE, :3]
+    return _rmse_of(squared, distance), plane_conditioning(points[inside], normals[inside])
 
 
 def edge_information(source: _Observation, target: _Observation, transformation: np.ndarray,
@@ -138,6 +159,11 @@ def edge_information(source: _Observation, target: _Observation, transformation:
     return information
 
 
+def _plane_information(points: np.ndarray, normals: np.ndarray, sigma: float) -> np.ndarray:
+    jacobian = np.hstack([np.cross(points, normals), normals])
+    return jacobian.T @ jacobian / sigma ** 2
+
+
 def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
     """The 6x6 point-to-plane information (rotation, then translation; the cloud's frame) of a registered cloud.
 
@@ -145,17 +171,20 @@ def plane_information(cloud: small_gicp.PointCloud, sigma: float) -> np.ndarray:
     GICP's own Hessian is not used: small_gicp regularises every covariance to a plane 1 m wide, which gives
     the slide along a lone wall information it does not have, so the odometry fusion could not take it over.
     """
-    points, normals = cloud.points()[:, :3], cloud.normals()[:, :3]
-    jacobian = np.hstack([np.cross(points, normals), normals])
-    return jacobian.T @ jacobian / sigma ** 2
+    return _plane_information(cloud.points()[:, :3], cloud.normals()[:, :3], sigma)
+
+
+def plane_conditioning(points: np.ndarray, normals: np.ndarray) -> float:
+    """How well points with these normals constrain their weakest motion: the smallest eigenvalue of their
+    point-to-plane information over the largest (a rotation counted as the motion of a point 1 m away); near 0
+    where they leave a slide or a turn free, 0 for no points."""
+    strength = np.linalg.eigvalsh(_plane_information(points, normals, 1.0))
+    return float(strength[0] / strength[-1]) if strength[-1] > 0 else 0.0
 
 
 def conditioning(observation: _Observation) -> float:
-    """How well a view constrains its weakest motion: the smallest eigenvalue of its point-to-plane information
-    over the largest (a rotation counted as the motion of a point 1 m away); near 0 for a view that leaves a
-    slide or a turn free."""
-    strength = np.linalg.eigvalsh(plane_information(observation.cloud, 1.0))
-    return float(strength[0] / strength[-1]) if strength[-1] > 0 else 0.0
+    """``plane_conditioning`` of a whole view."""
+    return plane_conditioning(observation.cloud.points()[:, :3], observation.cloud.normals()[:, :3])
 
 
 class Online(Registrar):
@@ -330,7 +359,7 @@ class Online(Registrar):
                      drift: float) -> tuple[np.ndarray, float, float] | None:
         """VGICP of keyframe ``new`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness
         and inlier RMSE (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
-        ``max_rmse`` and the correction bounds, else None.
+        ``max_rmse``, the correction bounds and ``loop_min_overlap_conditioning``, else None.
 
         Where the drift gathered since the two were last tied (``drift``) may exceed ``loop_max_correction_m``,
         the check is wide: coarse to fine over ``loop_leaves`` against keyframe ``j``'s submap, the correction
@@ -359,9 +388,11 @@ class Online(Registrar):
         fitness = result.num_inliers / max(source.size, 1)
         if fitness < online.loop_min_fitness or not self._within_bounds(estimate, transformation, drift, wide):
             return None
-        rmse = inlier_rmse(source, self._keyframes[j].observation, transformation,
-                           self.config.clouds.distance_voxels * voxel, self.threads)
-        return None if rmse > self.config.guard.max_rmse else (transformation, fitness, rmse)
+        rmse, overlap = overlap_fit(source, self._keyframes[j].observation, transformation,
+                                    self.config.clouds.distance_voxels * voxel, self.threads)
+        if rmse > self.config.guard.max_rmse or overlap < online.loop_min_overlap_conditioning:
+            return None
+        return transformation, fitness, rmse
 
     def _within_bounds(self, estimate: np.ndarray, transformation: np.ndarray, drift: float, wide: bool) -> bool:
         """Whether a loop fit corrects the estimated relative pose by no more than a loop may."""

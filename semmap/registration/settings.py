@@ -315,6 +315,11 @@ class OnlineConfig:
     #: point-to-plane information (a rotation counted as the motion of a point 1 m away) at least this fraction
     #: of the strongest. A view of floor and one wall lets a loop fit slide along the wall with a perfect fitness.
     loop_min_conditioning: float = 1e-4
+    #: A loop fit becomes an edge only if its overlap constrains every motion as well: the new keyframe's points
+    #: within the correspondence distance of the old keyframe's, by the same measure, at least this fraction. A
+    #: view that constrains everything can still meet the old keyframe only on its floor and one wall (a wide
+    #: check's fitness is against the whole submap), and such a fit slides along the wall. 0: not checked.
+    loop_min_overlap_conditioning: float = 1e-4
     #: A loop candidate's GICP result becomes an edge only with at least this fitness (and the guard's RMSE,
     #: ``registration.guard.max_rmse``).
     loop_min_fitness: float = 0.8
@@ -338,9 +343,9 @@ class OnlineConfig:
                 raise ValueError(f"registration.online.{name} must be >= {low}, got {getattr(self, name)!r}")
         if not self.loop_leaves or any(leaf <= 0 for leaf in self.loop_leaves):
             raise ValueError(f"registration.online.loop_leaves must be positive voxel sizes, got {self.loop_leaves!r}")
-        if not 0 <= self.loop_min_conditioning < 1:
-            raise ValueError("registration.online.loop_min_conditioning must be in [0, 1), got "
-                             f"{self.loop_min_conditioning!r}")
+        for name in ("loop_min_conditioning", "loop_min_overlap_conditioning"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"registration.online.{name} must be in [0, 1), got {getattr(self, name)!r}")
         if self.loop_drift_per_m < 0 or self.loop_submap_keyframes < 0:
             raise ValueError("registration.online.loop_drift_per_m and registration.online.loop_submap_keyframes "
                              f"must be >= 0, got {self.loop_drift_per_m!r} and {self.loop_submap_keyframes!r}")

@@ -124,6 +124,7 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
                                           ("loop_optimise_m", -1.0), ("loop_leaves", []), ("loop_drift_per_m", -0.1),
                                           ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0),
+                                          ("loop_min_overlap_conditioning", -0.1),
                                           ("loop_max_view_deg", 0.0), ("threads", -1)])
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"registration.online.{field}"):
@@ -153,12 +154,8 @@ def test_edge_information_is_open3d_multiway_information():
     np.testing.assert_allclose(ours, open3d, rtol=1e-9, atol=1e-6)
 
 
-def planes_observation(*normals):
-    """An observation of 2 m squares through the origin's neighbourhood, one per normal, 2 cm apart."""
-    import small_gicp
-
-    from semmap.registration.online import _Observation
-
+def planes_points(*normals) -> np.ndarray:
+    """2 m squares through the origin's neighbourhood, one per normal, sampled 2 cm apart."""
     u, v = np.meshgrid(np.arange(-1.0, 1.0, 0.02), np.arange(-1.0, 1.0, 0.02))
     points = []
     for normal in normals:
@@ -167,10 +164,24 @@ def planes_observation(*normals):
         a /= np.linalg.norm(a)
         b = np.cross(normal, a)
         points.append(u.reshape(-1, 1) * a + v.reshape(-1, 1) * b + normal + [0.0, 0.0, 2.0])
-    cloud = small_gicp.PointCloud(np.vstack(points))
+    return np.vstack(points)
+
+
+def observation_of(points: np.ndarray):
+    """``points`` preprocessed as ``online`` preprocesses a frame's cloud."""
+    import small_gicp
+
+    from semmap.registration.online import _Observation
+
+    cloud = small_gicp.PointCloud(points)
     tree = small_gicp.KdTree(cloud)
     small_gicp.estimate_normals_covariances(cloud, tree, 10)
     return _Observation(cloud, tree)
+
+
+def planes_observation(*normals):
+    """An observation of ``planes_points``."""
+    return observation_of(planes_points(*normals))
 
 
 def test_a_view_of_floor_and_one_wall_is_badly_conditioned_and_a_corner_is_not():
@@ -179,6 +190,29 @@ def test_a_view_of_floor_and_one_wall_is_badly_conditioned_and_a_corner_is_not()
     corner = conditioning(planes_observation([0, 0, 1], [1, 0, 0], [0, 1, 0]))
     floor_and_wall = conditioning(planes_observation([0, 0, 1], [1, 0, 0]))
     assert floor_and_wall < 1e-4 < corner
+
+
+def test_a_loop_fit_is_judged_by_how_well_its_overlap_constrains_the_motion_not_the_whole_view():
+    from semmap.registration.online import conditioning, overlap_fit
+
+    floor_and_wall = planes_observation([0, 0, 1], [1, 0, 0])
+    # The same floor and wall, and a second wall 3 m away that the old keyframe never saw.
+    view = observation_of(np.vstack([planes_points([0, 0, 1], [1, 0, 0]), planes_points([0, 1, 0]) + [0, 3, 0]]))
+    assert conditioning(view) > 1e-4 > conditioning(floor_and_wall)
+    rmse, overlap = overlap_fit(view, floor_and_wall, np.eye(4), 0.05)
+    assert rmse < 1e-6 and overlap < 1e-4
+    rmse, overlap = overlap_fit(view, view, np.eye(4), 0.05)
+    assert rmse < 1e-6 and overlap == pytest.approx(conditioning(view), rel=0.05)
+    far = np.eye(4)
+    far[0, 3] = 20.0
+    assert overlap_fit(view, view, far, 0.05) == (np.inf, 0.0)   # no overlap at all
+
+
+def test_a_badly_conditioned_overlap_closes_no_loop(frames):
+    closing, _ = run(frames, loop_min_gap=20)
+    registrar, _ = run(frames, loop_min_gap=20, loop_min_overlap_conditioning=0.999)
+    assert closing.loop_closures > 0
+    assert registrar.loop_checks > 0 and registrar.loop_closures == 0
 
 
 def test_a_badly_conditioned_keyframe_looks_for_no_loops(frames):
