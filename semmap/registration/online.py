@@ -328,7 +328,7 @@ class Online(Registrar):
             verified = self._verify_loop(j, new, estimate, drift)
             if verified is None:
                 continue
-            transformation, fitness, rmse = verified
+            transformation, fitness, rmse, overlap = verified
             moved_m, moved_deg = pose_difference(estimate, transformation)
             information = self._edge_information(new.observation, old.observation, transformation)
             self._graph.edges.append(reg.PoseGraphEdge(k, j, transformation, information, uncertain=True))
@@ -336,8 +336,9 @@ class Online(Registrar):
             self._loop_travelled = new.travelled
             self._pending = True
             optimise |= moved_m > online.loop_optimise_m or moved_deg > online.loop_optimise_deg
-            log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), fitness %.2f, correction %.3f m "
-                      "%.2f deg", k, new.frame, j, old.frame, fitness, moved_m, moved_deg)
+            log.debug("loop closed: keyframe %d (frame %d) onto %d (frame %d), %s check, fitness %.2f, overlap's "
+                      "conditioning %.1e, correction %.3f m %.2f deg", k, new.frame, j, old.frame,
+                      "wide" if self._wide(drift) else "narrow", fitness, overlap, moved_m, moved_deg)
         return optimise
 
     def _wide(self, drift: float) -> bool:
@@ -356,9 +357,9 @@ class Online(Registrar):
                                 self.config.clouds.distance_voxels * self.config.clouds.voxel_size, self.threads)
 
     def _verify_loop(self, j: int, new: _Keyframe, estimate: np.ndarray,
-                     drift: float) -> tuple[np.ndarray, float, float] | None:
-        """VGICP of keyframe ``new`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness
-        and inlier RMSE (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
+                     drift: float) -> tuple[np.ndarray, float, float, float] | None:
+        """VGICP of keyframe ``new`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness,
+        inlier RMSE and overlap's conditioning (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
         ``max_rmse``, the correction bounds and ``loop_min_overlap_conditioning``, else None.
 
         Where the drift gathered since the two were last tied (``drift``) may exceed ``loop_max_correction_m``,
@@ -376,7 +377,7 @@ class Online(Registrar):
         return verified
 
     def _loop_fit(self, j: int, source: _Observation, start: np.ndarray, estimate: np.ndarray, drift: float,
-                  wide: bool) -> tuple[np.ndarray, float, float] | None:
+                  wide: bool) -> tuple[np.ndarray, float, float, float] | None:
         """VGICP of ``source`` onto keyframe ``j``'s loop maps from ``start``; the fit if it passes the checks."""
         online, voxel = self.online, self.config.clouds.voxel_size
         transformation, result = start, None
@@ -392,7 +393,7 @@ class Online(Registrar):
                                     self.config.clouds.distance_voxels * voxel, self.threads)
         if rmse > self.config.guard.max_rmse or overlap < online.loop_min_overlap_conditioning:
             return None
-        return transformation, fitness, rmse
+        return transformation, fitness, rmse, overlap
 
     def _within_bounds(self, estimate: np.ndarray, transformation: np.ndarray, drift: float, wide: bool) -> bool:
         """Whether a loop fit corrects the estimated relative pose by no more than a loop may."""
