@@ -359,8 +359,9 @@ class Online(Registrar):
     def _verify_loop(self, j: int, new: _Keyframe, estimate: np.ndarray,
                      drift: float) -> tuple[np.ndarray, float, float, float] | None:
         """VGICP of keyframe ``new`` onto keyframe ``j`` from their estimated relative pose; the fit, its fitness,
-        inlier RMSE and overlap's conditioning (against keyframe ``j``'s own points) if it passes ``loop_min_fitness``, the guard's
-        ``max_rmse``, the correction bounds and ``loop_min_overlap_conditioning``, else None.
+        inlier RMSE and overlap's conditioning (against keyframe ``j``'s own points) if it passes
+        ``loop_min_fitness``, the guard's ``max_rmse``, the correction bounds and ``loop_min_overlap_conditioning``,
+        else None.
 
         Where the drift gathered since the two were last tied (``drift``) may exceed ``loop_max_correction_m``,
         the check is wide: coarse to fine over ``loop_leaves`` against keyframe ``j``'s submap, the correction
