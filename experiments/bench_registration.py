@@ -39,10 +39,9 @@ import small_gicp
 
 from semmap.config import compose_config
 from semmap.evaluation.trajectory import trajectory_errors
-from semmap.geometry import back_project
 from semmap.pipeline import PipelineConfig, openmp_threads, register
 from semmap.registration import ESTIMATORS, RegistrationConfig, make_registrar
-from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.clouds import MIN_POINTS, frame_cloud, registration_points
 from semmap.registration.online import per_point_threads
 from semmap.reports import checkout_commit
 from semmap.sources import open_source
@@ -114,10 +113,11 @@ def ceiling_row(frames, config: RegistrationConfig) -> dict:
 def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     """The tracking backends side by side on the same frames, each from the odometry prior, nothing fused.
 
-    Each frame's cloud (``clouds.voxel_size``, ``stride``, ``max_depth`` as configured) is prepared by the backend's own
-    functions and registered from the odometry prior: small_gicp's VGICP against its incremental Gaussian voxel
-    map (the ``online`` tracker's model, leaf as ``registration.online.model_leaves[-1]``) and its GICP frame to
-    frame; Open3D's tensor point-to-plane ICP and its legacy point-to-plane ICP, frame to frame. No guard, no
+    Each frame's points are taken as ``online`` takes them (``clouds.stride``, ``average_blocks``, ``max_depth`` as
+    configured), its cloud is prepared by the backend's own functions (``clouds.voxel_size``) and registered from
+    the odometry prior: small_gicp's VGICP against its incremental Gaussian voxel map (the ``online`` tracker's
+    model, leaf as ``registration.online.model_leaves[-1]``) and its GICP frame to frame; Open3D's tensor
+    point-to-plane ICP and its legacy point-to-plane ICP, frame to frame. No guard, no
     odometry fusion: the rows compare what each backend costs and how well it registers, not a variant.
     """
     voxel = config.clouds.voxel_size
@@ -137,7 +137,7 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
     legacy = o3d.pipelines.registration
 
     def camera_points(frame):
-        return back_project(frame, np.eye(4), config.clouds.max_depth, config.clouds.stride)[0]
+        return registration_points(frame, config.clouds)
 
     def vgicp_model():
         model = small_gicp.GaussianVoxelMap(leaf)
@@ -212,7 +212,8 @@ def backend_rows(frames, config: RegistrationConfig) -> list[dict]:
         elapsed = time.perf_counter() - start
         err = trajectory_errors(Trajectory(stamps, np.array(poses)), truth)
         rows.append({"method": f"backend: {name}", "seed": 0, "frames": len(frames),
-                     **{k: v for k, v in err.as_dict().items() if k != "n_poses"}, "frames_per_s": len(frames) / elapsed})
+                     **{k: v for k, v in err.as_dict().items() if k != "n_poses"},
+                     "frames_per_s": len(frames) / elapsed})
     return rows
 
 
@@ -341,7 +342,8 @@ def main(argv: list[str] | None = None) -> int:
                          "(same frames)\n" + markdown(spread, digits=4) + "\n\n")
     sys.stdout.write(f"Registration variants {' '.join(args.overrides)} (targets: online >= 30 frames/s, ATE <= 0.03 m "
                      "each miniroom and <= 0.02 m their mean, <= 0.20 m each house and <= 0.10 m their mean; icp >= 60 "
-                     "frames/s; fgr_icp >= 15 frames/s and <= 0.05 m mean; cost ratio <= 1.3 for incremental variants)\n"
+                     "frames/s; fgr_icp >= 15 frames/s and <= 0.05 m mean; cost ratio <= 1.3 for incremental "
+                     "variants)\n"
                      + markdown(table, digits=4) + "\n")
     if args.csv:
         report_columns(table).assign(commit=commit).to_csv(args.csv, index=False)

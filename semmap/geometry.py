@@ -33,6 +33,72 @@ def back_project(frame: Frame, pose: np.ndarray | None = None, max_depth: float 
     return points, frame.rgb.reshape(-1, 3)[full].astype(np.float64) / 255.0
 
 
+#: A pixel block becomes a point (``block_means``) only if its valid depths spread (standard deviation) by at
+#: most this fraction of their mean: a block across a depth edge would average foreground and background into a
+#: point on neither surface. The sensor's own noise spreads a block far less (a few millimetres per metre).
+BLOCK_MAX_SPREAD = 0.025
+#: ... and only if at least this share of its pixels has valid depth.
+BLOCK_MIN_VALID = 0.5
+
+
+def block_means(frame: Frame, pose: np.ndarray | None = None, max_depth: float = np.inf, block: int = 2,
+                colors: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """World points (N, 3) and colours (N, 3, in [0, 1]; None without ``colors``) of a frame's ``block`` x
+    ``block`` pixel blocks: each point the mean of its block's valid ``back_project`` points, each colour the mean
+    of its block's pixels.
+
+    A block whose depths disagree (``BLOCK_MAX_SPREAD``) or that is mostly invalid (``BLOCK_MIN_VALID``) gives no
+    point; rows and columns past the last whole block are left out. ``pose`` defaults to the ground truth. Why:
+    a strided pixel keeps its own depth noise, which scatters a surface over voxels in front of and behind it; a
+    block's mean has its pixels' noise averaged before any voxel grid sees it, from as many points as the same
+    stride. The means are exact for planes: a block's points average to a point on their plane.
+    """
+    pose = _pose_of(frame, pose)
+    height, width = (size - size % block for size in frame.depth.shape)
+    valid = _depth_valid(frame.depth, max_depth)
+    z = np.where(valid, frame.depth, np.float32(0.0)).astype(np.float32, copy=False)
+    columns = _block_columns(z, block, width)
+    sums = [_block_sums(valid.astype(np.float32), block, width, height), _block_rows(columns, block, height),
+            _block_sums(z * z, block, width, height),
+            _block_sums(z * np.arange(z.shape[1], dtype=np.float32), block, width, height),
+            _block_rows(columns * np.arange(z.shape[0], dtype=np.float32)[:, None], block, height)]
+    count = sums[0]
+    keep = count >= BLOCK_MIN_VALID * block * block
+    count, z_sum, zz_sum, uz_sum, vz_sum = (part[keep].astype(np.float64) for part in sums)
+    mean_z = z_sum / count
+    agree = zz_sum / count - mean_z ** 2 <= (BLOCK_MAX_SPREAD * mean_z) ** 2
+    k, count, mean_z = frame.intrinsics, count[agree], mean_z[agree]
+    camera = np.column_stack([(uz_sum[agree] / count - k.cx * mean_z) / k.fx,
+                              (vz_sum[agree] / count - k.cy * mean_z) / k.fy, mean_z])
+    points = camera @ pose[:3, :3].T + pose[:3, 3]
+    if not colors:
+        return points, None
+    rgb = np.column_stack([_block_sums(frame.rgb[..., channel].astype(np.float32), block, width, height)[keep][agree]
+                           for channel in range(3)])
+    return points, rgb / (255.0 * block * block)
+
+
+def _block_columns(image: np.ndarray, block: int, width: int) -> np.ndarray:
+    """Sums of each run of ``block`` columns up to ``width`` (strided adds: far faster than a sum over a short
+    axis)."""
+    out = image[:, 0:width:block].copy()
+    for offset in range(1, block):
+        out += image[:, offset:width:block]
+    return out
+
+
+def _block_rows(image: np.ndarray, block: int, height: int) -> np.ndarray:
+    out = image[0:height:block].copy()
+    for offset in range(1, block):
+        out += image[offset:height:block]
+    return out
+
+
+def _block_sums(image: np.ndarray, block: int, width: int, height: int) -> np.ndarray:
+    """Sums over each ``block`` x ``block`` block of ``image``'s first ``height`` rows and ``width`` columns."""
+    return _block_rows(_block_columns(image, block, width), block, height)
+
+
 def lift_mask(frame: Frame, pose: np.ndarray, mask: np.ndarray, max_depth: float,
               stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """The pixels of ``mask`` (over the strided image) with valid depth, as flat indices into the strided image

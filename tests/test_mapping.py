@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from semmap.geometry import back_project, lift_mask, pack_cells
+from semmap.geometry import BLOCK_MAX_SPREAD, back_project, block_means, lift_mask, pack_cells
 from semmap.mapping import MappingConfig, VoxelIndex, WorldMap
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
@@ -99,6 +99,50 @@ def test_back_projection_is_the_pinhole_equations_pixel_by_pixel_and_drops_inval
                 np.testing.assert_array_equal(colors, np.array(expected_colors))
             else:
                 np.testing.assert_array_equal(pixels, expected_pixels)
+
+
+def test_a_pixel_block_becomes_the_mean_of_its_valid_points_unless_it_spans_a_depth_edge_or_is_mostly_missing():
+    frame = floor_frame()
+    rng = np.random.default_rng(2)
+    depth = (2.0 + rng.normal(0.0, 0.005, frame.depth.shape)).astype(np.float32)
+    depth[:4, :4] = 0.0                  # block (0, 0): no valid pixel
+    depth[4:8, 0:3] = 0.0                # block (1, 0): 4 of 16 valid
+    depth[8:10, 4:8] = 3.0               # block (2, 1): half of it 1 m behind the rest, an edge
+    depth[12, 12] = 0.0                  # block (3, 3): one pixel missing, still a point
+    pose = shifted(0.3)
+    frame = replace(frame, depth=depth, pose_gt=pose)
+    block = 4
+    points, colors = block_means(frame, pose, 5.0, block)
+    full, full_colors = back_project(frame, pose, 5.0, 1)
+    valid = (depth > 0).reshape(-1)
+    index = np.full(depth.size, -1)
+    index[valid] = np.arange(valid.sum())
+    expected, expected_colors = [], []
+    for row in range(0, 48, block):
+        for col in range(0, 64, block):
+            pixels = (np.arange(row, row + block)[:, None] * 64 + np.arange(col, col + block)).reshape(-1)
+            inside = index[pixels][index[pixels] >= 0]
+            z = depth.reshape(-1)[pixels][valid[pixels]]
+            if len(inside) >= block * block / 2 and z.std() <= BLOCK_MAX_SPREAD * z.mean():
+                expected.append(full[inside].mean(axis=0))
+                expected_colors.append(frame.rgb.reshape(-1, 3)[pixels].mean(axis=0) / 255.0)
+    assert len(points) == len(expected) == 12 * 16 - 3
+    np.testing.assert_allclose(points, np.array(expected), atol=1e-5)
+    np.testing.assert_allclose(colors, np.array(expected_colors), atol=1e-6)
+
+
+def test_a_plane_s_pixel_blocks_average_to_points_on_it():
+    frame = floor_frame()
+    k = frame.intrinsics
+    v = np.arange(k.height, dtype=float)[:, None]
+    u = np.arange(k.width, dtype=float)[None, :]
+    normal, offset = np.array([0.2, -0.5, 0.84]), 1.3   # plane n . x = offset in the camera frame
+    ray = np.stack(np.broadcast_arrays((u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)), axis=-1)
+    frame = replace(frame, depth=(offset / (ray @ normal)).astype(np.float32), pose_gt=np.eye(4))
+    for block in (2, 3, 4):
+        points, _ = block_means(frame, np.eye(4), 10.0, block)
+        assert len(points) == (48 // block) * (64 // block)
+        np.testing.assert_allclose(points @ normal, offset, atol=1e-5)
 
 
 def test_each_voxel_holds_the_mean_of_exactly_the_points_that_fell_into_it(rendered):

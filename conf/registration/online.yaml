@@ -7,6 +7,10 @@ clouds:
   # Without odometry, from guesses many degrees off, clouds to 3 m converge where these do not: set
   # registration.clouds.max_depth=3.0 there.
   max_depth: 4.0
+  # One point per 3x3 pixel block, the mean of its pixels': the depth noise averaged before the voxel grid, and
+  # smaller clouds (reports/registration.md, "Pixel blocks averaged").
+  stride: 3
+  average_blocks: true
 prior:
   # The odometry's heading drift, fitted from the registered steps and removed from its prior.
   odometry_calibration: true

@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial.transform import Rotation
 
-from semmap.geometry import back_project
+from semmap.geometry import back_project, block_means
 from semmap.registration.settings import CloudsConfig
 from semmap.types import Frame
 
@@ -22,11 +22,25 @@ PLANE_ITERATIONS = 1000
 PLANE_SEARCH_LIMIT = 4
 
 
+def registration_points(frame: Frame, clouds: CloudsConfig, pose: np.ndarray | None = None) -> np.ndarray:
+    """The points (camera frame unless ``pose`` is given) a frame's registration clouds are made of: every
+    ``clouds.stride``-th pixel's, or with ``clouds.average_blocks`` each pixel block's mean."""
+    return _points_and_colors(frame, clouds, pose, colors=False)[0]
+
+
+def _points_and_colors(frame: Frame, clouds: CloudsConfig, pose: np.ndarray | None,
+                       colors: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    pose = np.eye(4) if pose is None else pose
+    if clouds.average_blocks:
+        return block_means(frame, pose, clouds.max_depth, clouds.stride, colors)
+    return back_project(frame, pose, clouds.max_depth, clouds.stride)
+
+
 def frame_cloud(frame: Frame, clouds: CloudsConfig, voxel: float | None = None,
                 pose: np.ndarray | None = None) -> o3d.geometry.PointCloud:
-    """The frame's points (camera frame unless ``pose`` is given), voxel-down-sampled, with normals."""
+    """The frame's registration points (camera frame unless ``pose`` is given), voxel-down-sampled, with normals."""
     voxel = voxel or clouds.voxel_size
-    points, colors = back_project(frame, np.eye(4) if pose is None else pose, clouds.max_depth, clouds.stride)
+    points, colors = _points_and_colors(frame, clouds, pose)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     pcd.colors = o3d.utility.Vector3dVector(colors)
     pcd = pcd.voxel_down_sample(voxel)

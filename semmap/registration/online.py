@@ -40,9 +40,8 @@ import numpy as np
 import open3d as o3d
 import small_gicp
 
-from semmap.geometry import back_project
 from semmap.registration.base import Registrar, pose_difference
-from semmap.registration.clouds import MIN_POINTS
+from semmap.registration.clouds import MIN_POINTS, registration_points
 from semmap.registration.settings import OnlineConfig, RegistrationSettings
 from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate
 from semmap.types import Frame
@@ -225,7 +224,7 @@ class Online(Registrar):
         return models
 
     def _observe(self, frame: Frame) -> _Observation:
-        points, _ = back_project(frame, np.eye(4), self.config.clouds.max_depth, self.config.clouds.stride)
+        points = registration_points(frame, self.config.clouds)
         # One thread: small_gicp's parallel down-sampling keeps other points from one run to the next.
         cloud = small_gicp.voxelgrid_sampling(points, self.config.clouds.voxel_size)
         tree = small_gicp.KdTree(cloud, num_threads=self.threads)

@@ -31,8 +31,13 @@ class CloudsConfig:
     voxel_size: float = 0.03
     #: Pixels farther than this are not used for registration, metres.
     max_depth: float = 3.0
-    #: Use every stride-th pixel row and column for registration clouds.
+    #: Use every stride-th pixel row and column for registration clouds ...
     stride: int = 2
+    #: ... or, true, each stride x stride block of pixels whose depths agree, as the mean of its valid pixels'
+    #: points (``semmap.geometry.block_means``): the sensor's per-pixel depth noise is averaged before the voxel
+    #: grid, so a surface is not scattered over voxels in front of and behind it, and the clouds are smaller
+    #: (reports/registration.md, "Pixel blocks averaged").
+    average_blocks: bool = False
     #: Correspondence distance, in voxel sizes. Shared: ICP's (``icp``, ``fgr_icp``, ``multiway``; each ICP scale
     #: multiplies it by its own voxel), ``online``'s tracking (times each model leaf), its loop check and its pose
     #: graph, ``multiway``'s pose graph, and the distance at which every variant's fitness and inlier RMSE are
@@ -54,6 +59,8 @@ class CloudsConfig:
     snap_plane_min_share: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.stride < 1:
+            raise ValueError(f"registration.clouds.stride must be >= 1, got {self.stride!r}")
         if self.snap_planes < 0 or self.snap_plane_distance_m <= 0 or not 0 <= self.snap_plane_min_share <= 1:
             raise ValueError("registration.clouds.snap_planes must be >= 0, registration.clouds.snap_plane_distance_m "
                              "> 0 and registration.clouds.snap_plane_min_share in [0, 1]; got "

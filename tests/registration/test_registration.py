@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from semmap.registration import (ESTIMATORS, AnchorConfig, CloudsConfig, FgrConfig, IcpConfig, MultiwayConfig,
                                  PriorConfig, RegistrationConfig, make_registrar)
 from semmap.registration.base import fuse_with_odometry, se3_exp, se3_log
-from semmap.registration.clouds import snap_planes
+from semmap.registration.clouds import frame_cloud, registration_points, snap_planes
 from semmap.registration.variants import point_to_plane_information, scan_of, without_degenerate
 from semmap.errors import InputError
 from semmap.sources import open_source
@@ -159,7 +159,8 @@ def test_se3_log_and_exp_are_inverse_for_motions_far_from_small():
 
 
 def _wall(pose: np.ndarray, noise_m: float):
-    """A 3 x 2 m wall 1.5 m in front of a camera at ``pose``: its points in the camera and in the world (with normals)."""
+    """A 3 x 2 m wall 1.5 m in front of a camera at ``pose``: its points in the camera and in the world (with
+    normals)."""
     rng = np.random.default_rng(0)
     camera = np.column_stack([rng.uniform(-1.5, 1.5, 4000), rng.uniform(-1.0, 1.0, 4000),
                               1.5 + rng.normal(0, noise_m, 4000)])
@@ -249,6 +250,24 @@ def test_exact_frames_register_to_millimetres():
     exact = [source.frame(i) for i in range(source.n_frames)]
     _, est = run("icp", exact)
     assert ate(est, exact) < 0.005
+
+
+def test_averaged_pixel_blocks_give_a_noisy_wall_a_thinner_registration_cloud_than_strided_pixels():
+    # a wall 3 m ahead with the twins' depth noise at that range (2 cm): strided pixels scatter it over voxels in
+    # front of and behind it, block means average the noise out first
+    k = Intrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
+    depth = (3.0 + np.random.default_rng(4).normal(0.0, 0.02, (480, 640))).astype(np.float32)
+    frame = Frame(0, 0.0, np.zeros((480, 640, 3), np.uint8), depth, k, pose_gt=np.eye(4))
+    strided = CloudsConfig(max_depth=4.0, stride=3)
+    averaged = dataclasses.replace(strided, average_blocks=True)
+    assert len(registration_points(frame, averaged)) == 160 * 213   # whole blocks only
+    assert len(registration_points(frame, strided)) == 160 * 214
+    thick = np.asarray(frame_cloud(frame, strided).points)[:, 2]
+    thin = np.asarray(frame_cloud(frame, averaged).points)[:, 2]
+    assert np.sqrt(np.mean((thin - 3.0) ** 2)) < np.sqrt(np.mean((thick - 3.0) ** 2)) / 2
+    assert len(thin) < 0.75 * len(thick)   # fewer voxels hold the same wall
+    with pytest.raises(ValueError, match="registration.clouds.stride"):
+        CloudsConfig(stride=0)
 
 
 def test_snap_planes_flattens_the_largest_plane_onto_its_fit_with_normals_towards_the_camera():
