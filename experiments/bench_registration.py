@@ -250,7 +250,7 @@ def twin_means(twins: pd.DataFrame, seed: int) -> list[pd.DataFrame]:
 
 
 #: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "frames_seed", "method", "settings", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m",
+REPORT_COLUMNS = ("scene", "frames_seed", "method", "settings", "seed", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m",
                   "rpe_trans_m", "rpe_rot_deg", "failures", "loop_closures", "loop_checks", "frames_per_s",
                   "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
@@ -280,9 +280,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="Hydra overrides for every run, e.g. --set registration.clouds.max_depth=5 "
                              "frame_cache.max_gb=40")
     parser.add_argument("--ablate", nargs="+", default=[], metavar="KEY=VALUE;KEY=VALUE",
-                        help="twins: also run every method with each of these settings (overrides joined by ';', "
-                             "on top of --set), each row labelled with its settings; e.g. --ablate "
-                             "'registration.clouds.max_depth=3.0'")
+                        help="also run every method with each of these settings (overrides joined by ';', on top of "
+                             "--set and, on the TUM cabinet, of each preset), each row labelled with its settings; "
+                             "e.g. --ablate 'registration.clouds.max_depth=3.0'")
     parser.add_argument("--backends", nargs="*", default=["miniroom_1"],
                         help="twins on which the tracking backends also run side by side (about 3 minutes a twin)")
     parser.add_argument("--tum-presets", nargs="+", default=["sparse_keyframes"], metavar="PRESET",
@@ -326,12 +326,15 @@ def main(argv: list[str] | None = None) -> int:
             if method == "dead_reckoning":
                 continue  # TUM has no odometry
             for preset in args.tum_presets:
-                config = registration_config("tum_fr3_cabinet", preset or method,
-                                             [*([f"registration.method={method}"] if preset else []), *args.overrides])
-                for seed in seeds_of(config, args.seeds):
-                    log.info("TUM fr3/cabinet: %s %s(seed %d)", method, preset and preset + " ", seed)
-                    rows.append({"scene": "TUM fr3/cabinet", "settings": preset or "as configured",
-                                 **evaluate(config, tum_frames, False, seed)})
+                for settings in ("", *args.ablate):
+                    config = registration_config("tum_fr3_cabinet", preset or method,
+                                                 [*([f"registration.method={method}"] if preset else []),
+                                                  *args.overrides, *[s for s in settings.split(";") if s]])
+                    label = "; ".join(part for part in (preset, settings) if part) or "as configured"
+                    for seed in seeds_of(config, args.seeds):
+                        log.info("TUM fr3/cabinet: %s %s(seed %d)", method, label + " ", seed)
+                        rows.append({"scene": "TUM fr3/cabinet", "settings": label,
+                                     **evaluate(config, tum_frames, False, seed)})
     table = with_reference_ratio(pd.DataFrame(rows)) if rows else pd.DataFrame(rows)
     twins = table[table["scene"].str.startswith("twin")] if rows else table
     if len(twins):

@@ -5,9 +5,11 @@ method: icp
 clouds:
   # the Kinect's floor is not flat in its depth and turned every step too far; snapped flat it does not
   snap_planes: 1
-  # few frames: fine clouds are affordable
+  # few frames: fine clouds are affordable, each point the mean of a 3x3 pixel block (the Kinect's depth noise
+  # averaged before the voxel grid: reports/tum_cabinet.md, "Registration with the preset's settings")
   voxel_size: 0.015
-  stride: 1
+  stride: 3
+  average_blocks: true
   # (with icp.scales and the guard below) no odometry: a constant-velocity guess is up to 15 cm and 17
   # degrees off at this spacing, so ICP's first pass reaches 16 cm (8 cm clouds) and the guard allows what the
   # sequence moves
