@@ -8,7 +8,7 @@ clouds:
   # registration.clouds.max_depth=3.0 there.
   max_depth: 4.0
   # One point per 3x3 pixel block, the mean of its pixels': the depth noise averaged before the voxel grid, and
-  # smaller clouds (reports/registration.md, "Pixel blocks averaged").
+  # smaller clouds (reports/registration.md, "The default (online) on every twin").
   stride: 3
   average_blocks: true
 prior:

@@ -36,7 +36,7 @@ class CloudsConfig:
     #: ... or, true, each stride x stride block of pixels whose depths agree, as the mean of its valid pixels'
     #: points (``semmap.geometry.block_means``): the sensor's per-pixel depth noise is averaged before the voxel
     #: grid, so a surface is not scattered over voxels in front of and behind it, and the clouds are smaller
-    #: (reports/registration.md, "Pixel blocks averaged").
+    #: (reports/registration.md, "The default (`online`) on every twin").
     average_blocks: bool = False
     #: Correspondence distance, in voxel sizes. Shared: ICP's (``icp``, ``fgr_icp``, ``multiway``; each ICP scale
     #: multiplies it by its own voxel), ``online``'s tracking (times each model leaf), its loop check and its pose
