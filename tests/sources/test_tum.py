@@ -291,8 +291,8 @@ def test_sparse_keyframes_is_a_registration_preset_no_scene_sets_registration_an
     assert tum.icp.from_previous and tum.anchor.level_initial_pose
     overridden = registration("scene=tum", "scene.root=/data/seq", "registration=sparse_keyframes",
                               "registration.icp.method=colored", "registration.clouds.voxel_size=0.02")
-    assert (overridden.method, overridden.icp.method, overridden.clouds.voxel_size, overridden.clouds.stride) == (
-        "icp", "colored", 0.02, 1)
+    assert (overridden.method, overridden.icp.method, overridden.clouds.voxel_size, overridden.clouds.stride,
+            overridden.clouds.average_blocks) == ("icp", "colored", 0.02, 3, True)
     plain = registration("scene=tum_fr3_cabinet", "registration=multiway")
     assert (plain.clouds.snap_planes, plain.icp.method, plain.multiway.graph_window, plain.icp.from_previous) == (
         0, "colored", 1, False)
