@@ -59,9 +59,11 @@ def test_a_90_degree_jump_without_odometry_loses_tracking_but_never_corrupts_the
     jump = ["detector=oracle", "max_frames=14", "fault.jump_at=4", "fault.jump_deg=90"]
     # Clouds to 3 m, as every variant but online registers by default: without odometry the first step's guess is
     # the previous pose, 10 degrees off on the spin, and online's reach to 4 m (for its odometry-seeded steps)
-    # does not pull that in, so the frames before the jump would not be tracked either.
+    # does not pull that in, so the frames before the jump would not be tracked either. Pixel blocks of 2: this
+    # quarter-size camera's 3x3 blocks (online's) would each span 12x12 pixels of the 640x480 camera they are
+    # set for, too few points to pull in that turn.
     lost = semmap_run([f"registration={registration}", "registration.prior.kind=constant_velocity",
-                       "registration.clouds.max_depth=3.0", *jump], tmp_path / "lost")
+                       "registration.clouds.max_depth=3.0", "registration.clouds.stride=2", *jump], tmp_path / "lost")
     before = semmap_run(["registration=gt", "detector=oracle", "max_frames=4"], tmp_path / "before")
     assert lost.returncode == 0 and before.returncode == 0, lost.stderr + before.stderr
     got = json.loads((tmp_path / "lost" / "metrics.json").read_text())
