@@ -249,10 +249,10 @@ def twin_means(twins: pd.DataFrame, seed: int) -> list[pd.DataFrame]:
     return means
 
 
-#: The columns ``--csv`` writes (the report's tables): the seed and frame count are in the report's command.
-REPORT_COLUMNS = ("scene", "frames_seed", "method", "settings", "seed", "ate_rmse_m", "ate_aligned_rmse_m", "ate_streamed_m",
-                  "rpe_trans_m", "rpe_rot_deg", "failures", "loop_closures", "loop_checks", "frames_per_s",
-                  "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
+#: The columns ``--csv`` writes (the report's tables): the frame count is in the report's command.
+REPORT_COLUMNS = ("scene", "frames_seed", "method", "settings", "seed", "ate_rmse_m", "ate_aligned_rmse_m",
+                  "ate_streamed_m", "rpe_trans_m", "rpe_rot_deg", "failures", "loop_closures", "loop_checks",
+                  "frames_per_s", "cost_ratio_270_300_vs_30_60", "time_vs_small_gicp")
 
 
 def report_columns(table: pd.DataFrame) -> pd.DataFrame:

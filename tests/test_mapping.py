@@ -113,7 +113,7 @@ def test_a_pixel_block_becomes_the_mean_of_its_valid_points_unless_it_spans_a_de
     frame = replace(frame, depth=depth, pose_gt=pose)
     block = 4
     points, colors = block_means(frame, pose, 5.0, block)
-    full, full_colors = back_project(frame, pose, 5.0, 1)
+    full, _ = back_project(frame, pose, 5.0, 1)
     valid = (depth > 0).reshape(-1)
     index = np.full(depth.size, -1)
     index[valid] = np.arange(valid.sum())

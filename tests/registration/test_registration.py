@@ -253,8 +253,8 @@ def test_exact_frames_register_to_millimetres():
 
 
 def test_averaged_pixel_blocks_give_a_noisy_wall_a_thinner_registration_cloud_than_strided_pixels():
-    # a wall 3 m ahead with the twins' depth noise at that range (2 cm): strided pixels scatter it over voxels in
-    # front of and behind it, block means average the noise out first
+    # a wall 3 m ahead with 2 cm of depth noise (the twins' sensor has about 1.4 cm there): strided pixels scatter
+    # it over voxels in front of and behind it, block means average the noise out first
     k = Intrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
     depth = (3.0 + np.random.default_rng(4).normal(0.0, 0.02, (480, 640))).astype(np.float32)
     frame = Frame(0, 0.0, np.zeros((480, 640, 3), np.uint8), depth, k, pose_gt=np.eye(4))
