@@ -82,10 +82,18 @@ class _Observation:
 
     cloud: small_gicp.PointCloud
     tree: small_gicp.KdTree
+    _conditioning: float | None = None
 
     @property
     def size(self) -> int:
         return self.cloud.size()
+
+    @property
+    def conditioning(self) -> float:
+        """``plane_conditioning`` of the whole view (computed once)."""
+        if self._conditioning is None:
+            self._conditioning = plane_conditioning(self.cloud.points()[:, :3], self.cloud.normals()[:, :3])
+        return self._conditioning
 
 
 @dataclass(eq=False)
@@ -181,11 +189,6 @@ def plane_conditioning(points: np.ndarray, normals: np.ndarray) -> float:
     return float(strength[0] / strength[-1]) if strength[-1] > 0 else 0.0
 
 
-def conditioning(observation: _Observation) -> float:
-    """``plane_conditioning`` of a whole view."""
-    return plane_conditioning(observation.cloud.points()[:, :3], observation.cloud.normals()[:, :3])
-
-
 class Online(Registrar):
     """VGICP tracking against a persistent voxel model, with a keyframe pose graph closed online."""
 
@@ -268,7 +271,7 @@ class Online(Registrar):
         self._last_information = None
         index = len(self.poses) - 1
         usable = trusted and observation.size >= MIN_POINTS
-        if usable:
+        if usable and (self._last is None or observation.conditioning >= self.online.insert_min_conditioning):
             for model in self._models:
                 model.insert(observation.cloud, pose)
             self._last, self._last_pose = observation, pose
@@ -309,7 +312,7 @@ class Online(Registrar):
         """
         online = self.online
         new = self._keyframes[k]
-        if online.loop_min_conditioning > 0 and conditioning(new.observation) < online.loop_min_conditioning:
+        if online.loop_min_conditioning > 0 and new.observation.conditioning < online.loop_min_conditioning:
             return False
         candidates = []
         for j, old in enumerate(self._keyframes[:k]):

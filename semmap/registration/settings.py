@@ -278,6 +278,12 @@ class OnlineConfig:
     neighbours: int = 10
     #: GICP iterations per model.
     iterations: int = 20
+    #: A trusted frame is inserted into the models only if its view constrains every motion: the weakest
+    #: eigenvalue of its point-to-plane information (a rotation counted as the motion of a point 1 m away) at least
+    #: this fraction of the strongest. A view of floor and one wall lets tracking slide along the wall, and a slid
+    #: view inserted drags every later frame with it; the frame is still tracked, fused with the odometry and
+    #: recorded. The first frame is always inserted. 0: every trusted frame is.
+    insert_min_conditioning: float = 0.0
     #: Threads for the per-point work (k-d trees, covariances, nearest neighbours), whose results do not depend
     #: on their number; 0 takes OpenMP's default as the process started (``OMP_NUM_THREADS``, which a sweep sets
     #: to 1 per job, else every core). GICP's sums stay on one thread: small_gicp adds them in an order that
@@ -350,7 +356,7 @@ class OnlineConfig:
                 raise ValueError(f"registration.online.{name} must be >= {low}, got {getattr(self, name)!r}")
         if not self.loop_leaves or any(leaf <= 0 for leaf in self.loop_leaves):
             raise ValueError(f"registration.online.loop_leaves must be positive voxel sizes, got {self.loop_leaves!r}")
-        for name in ("loop_min_conditioning", "loop_min_overlap_conditioning"):
+        for name in ("insert_min_conditioning", "loop_min_conditioning", "loop_min_overlap_conditioning"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"registration.online.{name} must be in [0, 1), got {getattr(self, name)!r}")
         if self.loop_drift_per_m < 0 or self.loop_submap_keyframes < 0:

@@ -106,6 +106,15 @@ def test_loop_candidates_facing_away_are_not_verified(frames, monkeypatch):
     assert facing.loop_closures > 0
 
 
+def test_a_view_that_leaves_a_motion_free_is_tracked_but_not_inserted_into_the_model(frames):
+    gated, poses = run(frames[:3], loop_candidates=0, insert_min_conditioning=0.999)
+    first, _ = run(frames[:1], loop_candidates=0)
+    every, _ = run(frames[:3], loop_candidates=0)
+    assert len(gated._models[-1]) == len(first._models[-1]) < len(every._models[-1])
+    assert gated._last is gated._keyframes[0].observation   # the guard's reference stays the inserted view
+    assert all(r.accepted for r in gated.reports) and ate(poses, frames[:3]) < 0.005
+
+
 def test_without_loop_candidates_no_loop_is_closed(frames):
     registrar, _ = run(frames[:20], loop_candidates=0, loop_min_gap=5)
     assert registrar.loop_closures == 0
@@ -124,6 +133,7 @@ def test_a_blind_frame_falls_back_to_the_odometry_and_the_track_goes_on(frames):
 @pytest.mark.parametrize("field, value", [("model_leaves", []), ("model_horizon", 0), ("keyframe_m", 0.0),
                                           ("loop_optimise_m", -1.0), ("loop_leaves", []), ("loop_drift_per_m", -0.1),
                                           ("loop_submap_keyframes", -1), ("loop_min_conditioning", 1.0),
+                                          ("insert_min_conditioning", 1.0),
                                           ("loop_min_overlap_conditioning", -0.1),
                                           ("loop_max_view_deg", 0.0), ("threads", -1)])
 def test_bad_online_settings_are_rejected_naming_the_field(field, value):
@@ -185,24 +195,22 @@ def planes_observation(*normals):
 
 
 def test_a_view_of_floor_and_one_wall_is_badly_conditioned_and_a_corner_is_not():
-    from semmap.registration.online import conditioning
-
-    corner = conditioning(planes_observation([0, 0, 1], [1, 0, 0], [0, 1, 0]))
-    floor_and_wall = conditioning(planes_observation([0, 0, 1], [1, 0, 0]))
+    corner = planes_observation([0, 0, 1], [1, 0, 0], [0, 1, 0]).conditioning
+    floor_and_wall = planes_observation([0, 0, 1], [1, 0, 0]).conditioning
     assert floor_and_wall < 1e-4 < corner
 
 
 def test_a_loop_fit_is_judged_by_how_well_its_overlap_constrains_the_motion_not_the_whole_view():
-    from semmap.registration.online import conditioning, overlap_fit
+    from semmap.registration.online import overlap_fit
 
     floor_and_wall = planes_observation([0, 0, 1], [1, 0, 0])
     # The same floor and wall, and a second wall 3 m away that the old keyframe never saw.
     view = observation_of(np.vstack([planes_points([0, 0, 1], [1, 0, 0]), planes_points([0, 1, 0]) + [0, 3, 0]]))
-    assert conditioning(view) > 1e-4 > conditioning(floor_and_wall)
+    assert view.conditioning > 1e-4 > floor_and_wall.conditioning
     rmse, overlap = overlap_fit(view, floor_and_wall, np.eye(4), 0.05)
     assert rmse < 1e-6 and overlap < 1e-4
     rmse, overlap = overlap_fit(view, view, np.eye(4), 0.05)
-    assert rmse < 1e-6 and overlap == pytest.approx(conditioning(view), rel=0.05)
+    assert rmse < 1e-6 and overlap == pytest.approx(view.conditioning, rel=0.05)
     far = np.eye(4)
     far[0, 3] = 20.0
     assert overlap_fit(view, view, far, 0.05) == (np.inf, 0.0)   # no overlap at all
