@@ -271,7 +271,8 @@ class Online(Registrar):
         self._last_information = None
         index = len(self.poses) - 1
         usable = trusted and observation.size >= MIN_POINTS
-        if usable and (self._last is None or observation.conditioning >= self.online.insert_min_conditioning):
+        gate = self.online.insert_min_conditioning
+        if usable and (self._last is None or gate <= 0 or observation.conditioning >= gate):   # 0: not computed
             for model in self._models:
                 model.insert(observation.cloud, pose)
             self._last, self._last_pose = observation, pose
