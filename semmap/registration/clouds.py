@@ -20,28 +20,6 @@ MIN_POINTS = 300
 PLANE_ITERATIONS = 1000
 #: ``level_on_floor`` looks at most this many of a frame's largest planes for its floor.
 PLANE_SEARCH_LIMIT = 4
-#: A normal is fitted to at most this many neighbours within ``NORMAL_RADIUS_VOXELS`` voxels of its point.
-NORMAL_NEIGHBOURS = 30
-NORMAL_RADIUS_VOXELS = 2.5
-
-
-def fitted_normals(points: np.ndarray, voxel: float) -> np.ndarray:
-    """Unit normals of ``points`` (N x 3), each the plane fitted to its neighbours; their sign is arbitrary.
-
-    Open3D's tensor implementation in double precision: the normals of the legacy ``estimate_normals`` with the
-    same search, in a fraction of its time (reports/registration.md, "Speed").
-    """
-    if not len(points):
-        return np.zeros((0, 3))
-    cloud = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(points, dtype=float)))
-    cloud.estimate_normals(max_nn=NORMAL_NEIGHBOURS, radius=NORMAL_RADIUS_VOXELS * voxel)
-    return cloud.point.normals.numpy()
-
-
-def with_normals(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointCloud:
-    """``pcd`` (in place) given the ``fitted_normals`` of its points at ``voxel``."""
-    pcd.normals = o3d.utility.Vector3dVector(fitted_normals(np.asarray(pcd.points), voxel))
-    return pcd
 
 
 def registration_points(frame: Frame, clouds: CloudsConfig, pose: np.ndarray | None = None) -> np.ndarray:
@@ -68,7 +46,7 @@ def frame_cloud(frame: Frame, clouds: CloudsConfig, voxel: float | None = None,
     pcd = pcd.voxel_down_sample(voxel)
     if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
         return pcd
-    with_normals(pcd, voxel)
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
     camera = np.zeros(3) if pose is None else np.asarray(pose, float)[:3, 3]
     if pose is None:
         pcd.orient_normals_towards_camera_location(camera)

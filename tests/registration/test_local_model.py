@@ -8,7 +8,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from semmap.registration import IcpConfig, RegistrationConfig
-from semmap.registration.clouds import fitted_normals
 from semmap.registration.local_model import LocalModel, make_scan, voxel_keys, voxel_sums
 from semmap.registration.variants import icp, scan_of
 
@@ -30,16 +29,6 @@ def _corner(seed: int, n: int = 6000) -> o3d.geometry.PointCloud:
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * VOXEL, max_nn=30))
     cloud.orient_normals_towards_camera_location(np.zeros(3))
     return cloud
-
-
-def test_fitted_normals_are_those_of_open3ds_legacy_estimate_normals_with_the_same_search():
-    cloud = _corner(0)
-    legacy = o3d.geometry.PointCloud(cloud.points)
-    legacy.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * VOXEL, max_nn=30))
-    fitted = fitted_normals(np.asarray(cloud.points), VOXEL)
-    assert fitted.shape == (len(cloud.points), 3)
-    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", fitted, np.asarray(legacy.normals))), 1.0, atol=1e-6)
-    assert fitted_normals(np.zeros((0, 3)), VOXEL).shape == (0, 3)
 
 
 def _pose(yaw_deg: float, shift) -> np.ndarray:
