@@ -175,7 +175,12 @@ def _class_draw(rng: np.random.Generator, classes: tuple[str, ...], n: int | Non
 
 
 def _free(box_lo, box_hi, placed, pad) -> bool:
-    return all(np.any(box_hi + pad <= lo) or np.any(box_lo - pad >= hi) for lo, hi in placed)
+    """Whether the box lies at least ``pad`` apart from every box of ``placed`` ((lo, hi) pairs, or their (n, 2, 3)
+    array) along some axis."""
+    if not len(placed):
+        return True
+    lo, hi = np.asarray(placed).transpose(1, 0, 2)
+    return bool(np.all((box_hi + pad <= lo).any(1) | (box_lo - pad >= hi).any(1)))
 
 
 def class_counts(seeds, config: RandomRoomConfig | None = None) -> dict[str, int]:
@@ -206,12 +211,13 @@ def random_ground_truth(seed: int, config: RandomRoomConfig | None = None) -> Gr
         groups.append(group)
 
     def place(cls, ext, z0, xy_lo, xy_hi, tries=40, group=False, pad=0.05):
+        if np.any(xy_hi - xy_lo < ext[:2]):
+            return False
+        half, others = ext[:2] / 2, np.array(placed + [keep])    # nothing is placed while the tries run
         for _ in range(tries):
-            if np.any(xy_hi - xy_lo < ext[:2]):
-                return False
-            xy = rng.uniform(xy_lo + ext[:2] / 2, xy_hi - ext[:2] / 2)
-            b_lo, b_hi = np.r_[xy - ext[:2] / 2, z0], np.r_[xy + ext[:2] / 2, z0 + ext[2]]
-            if _free(b_lo, b_hi, placed + [keep], pad):
+            xy = rng.uniform(xy_lo + half, xy_hi - half)
+            b_lo, b_hi = np.append(xy - half, z0), np.append(xy + half, z0 + ext[2])
+            if _free(b_lo, b_hi, others, pad):
                 add(cls, ext, b_lo, b_hi, group)
                 return True
         return False
