@@ -8,6 +8,8 @@ STAMP  := $(VENV)/.semmap-installed
 # pip flags for the environment build; outside this workplace add the PyTorch CPU index, e.g.
 #   make test PIP_FLAGS="--extra-index-url https://download.pytorch.org/whl/cpu"
 PIP_FLAGS ?=
+# Test worker processes (pytest-xdist): one per core of the 2-core machines; TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
 
 .PHONY: all demo test test-fast bench reports env lock clean
 
@@ -32,12 +34,12 @@ demo: $(STAMP)
 	$(BIN)/semmap eval outputs/demo/results.json --per-class
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 
 # The tests without the slow marker (end-to-end runs, notebooks, Ray, faults, determinism): a quick check while
 # editing; make test (CI's) runs everything.
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow"
 
 bench: $(STAMP)
 	$(BIN)/python experiments/bench_omq.py
