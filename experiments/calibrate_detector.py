@@ -2,15 +2,17 @@
 
     python experiments/calibrate_detector.py                       # lift2d, default seeds, writes the weights
     python experiments/calibrate_detector.py --fit-seeds 5000 5001 --eval-seeds 6000 --frames 60 --dry-run
+    python experiments/calibrate_detector.py --mask-provider learned   # lift2d_learned_calibration
 
 Random rooms only (layout seeds 5000+ to fit, 6000+ to evaluate; training uses 1000+, twins are never used).
 The rooms, the labelling of the candidates and the fit are ``semmap.training.calibration``'s: each room
 rendered along the active path with the default Kinect noise, the detector on the ground-truth poses with its
-configured (degraded) masks, every candidate labelled as OMQ's assignment sees it. The evaluation rooms are
-then scored with one-hot labels (the report's 0.9 and 1.0), raw scores and calibrated probabilities. Writes
-the model ``<detector>_calibration`` to ``--out`` (default: the bundled
-``semmap/data/models/<detector>_calibration/<detector>_calibration.json``, with its ``card.json``) and a
-``.md`` note with the table to ``--run-dir`` (``outputs/training/``), unless --dry-run.
+configured masks (``--mask-provider``: the degraded renderer's by default), every candidate labelled as
+OMQ's assignment sees it. The evaluation rooms are then scored with one-hot labels (the report's 0.9 and
+1.0), raw scores and calibrated probabilities. Writes the model ``<detector>_calibration`` (another mask
+provider's: ``<detector>_<provider>_calibration``) to ``--out`` (default: the bundled
+``semmap/data/models/<name>/<name>.json``, with its ``card.json``) and a ``.md`` note with the table to
+``--run-dir`` (``outputs/training/``), unless --dry-run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import time
 from pathlib import Path
 
 from semmap.config import compose_config
-from semmap.detection.calibration import calibration_model
+from semmap.detection.calibration import calibration_name
 from semmap.detection.models import models_root, write_card
 from semmap.pipeline import PipelineConfig
 from semmap.tables import markdown
@@ -40,6 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fit-seeds", type=int, nargs="+", default=list(range(5000, 5024)),
                         help="rooms to fit on (24 rooms give about 230 candidate objects for 4 parameters)")
     parser.add_argument("--eval-seeds", type=int, nargs="+", default=list(range(6000, 6008)))
+    parser.add_argument("--mask-provider", default="",
+                        help="lift2d's detector.mask_provider whose masks are calibrated (default: the config's, the "
+                             "degraded renderer's); a provider other than the default gets its own model, "
+                             "<detector>_<provider>_calibration")
     parser.add_argument("--frames", type=int, default=120, help="frames per room")
     parser.add_argument("--out", type=Path, default=None,
                         help="the calibration file (default: the bundled <detector>_calibration model)")
@@ -48,10 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     run = Run(command_line("calibrate_detector.py", argv), code_commit(), args.run_dir)
-    name = calibration_model(args.detector)
-    out = args.out or models_root() / name / f"{name}.json"
-    cfg = compose_config("config", [f"detector={args.detector}"], PipelineConfig)
+    overrides = [f"detector={args.detector}"] + ([f"detector.mask_provider={args.mask_provider}"]
+                                                 if args.mask_provider else [])
+    cfg = compose_config("config", overrides, PipelineConfig)
     cfg = dataclasses.replace(cfg, detector=dataclasses.replace(cfg.detector, labels="scores"))
+    name = calibration_name(args.detector, cfg.detector.mask_provider)
+    out = args.out or models_root() / name / f"{name}.json"
     start = time.perf_counter()
     fit_rows = calibration.collect(cfg, args.fit_seeds, args.frames, "fit rooms")
     fitted, nll_raw, nll_fit, targets = calibration.fit_rooms(fit_rows, cfg.detector)
@@ -66,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
                 objects=int(len(targets)), background=int((targets < 0).sum()), nll_raw=nll_raw, nll_fitted=nll_fit,
                 seconds=round(elapsed, 1))
     write_card(out, name, **calibration.card_fields(run, cfg, args.fit_seeds, args.eval_seeds, args.frames, table))
-    write_note(run, name, calibration.render_note(run, args.detector, args.fit_seeds, args.eval_seeds, args.frames,
-                                                  targets, nll_raw, nll_fit, fitted, table, elapsed / 60))
+    write_note(run, name, calibration.render_note(run, args.detector, cfg.detector.mask_provider, args.fit_seeds,
+                                                  args.eval_seeds, args.frames, targets, nll_raw, nll_fit, fitted,
+                                                  table, elapsed / 60))
     log.info("wrote %s", out)
     return 0
 

@@ -29,7 +29,7 @@ def config_hash(cfg: DictConfig) -> str:
         plain.pop(key, None)
     detector = plain.get("detector") or {}
     files = model_files(str(detector.get("name", "")), str(detector.get("weights") or ""),
-                        str(detector.get("class_prior") or "none"))
+                        str(detector.get("class_prior") or "none"), str(detector.get("mask_provider") or ""))
     task = plain.get("task") or {}
     if task.get("name") == "scd":   # scene change detection's states come from its change model too
         files = [*files, change_model_path(str((task.get("changes") or {}).get("model") or ""))]

@@ -43,6 +43,10 @@ class MaskNoiseConfig:
     min_pixels: int = 200
 
 
+#: ``lift2d``'s default ``detector.mask_provider``: the renderer's masks, degraded (``lift2d.MASK_PROVIDERS``).
+DEFAULT_MASK_PROVIDER = "degraded_renderer"
+
+
 @dataclass(frozen=True)
 class DetectorSettings:
     """Which detector runs, the classes it may report and how its class scores become probabilities.
@@ -84,7 +88,7 @@ class DetectorSettings:
     #: ``lift2d``: where masks come from (``degraded_renderer``: the renderer's masks, degraded by ``masks``;
     #: ``learned``: the bundled 2D segmenter on the frames' RGB-D; ``tum_yolo``, the TUM cabinet's bundled 2D
     #: boxes; or a ``module:Class`` path) and how the renderer's are degraded.
-    mask_provider: str = "degraded_renderer"
+    mask_provider: str = DEFAULT_MASK_PROVIDER
     masks: MaskNoiseConfig = field(default_factory=MaskNoiseConfig)
     #: ``lift2d``: a segment joins the object it overlaps most, by at least this fraction of the smaller
     #: voxel set, at voxels of ``associate_voxel`` metres (coarser than the map, to absorb pose jitter).
@@ -166,6 +170,12 @@ class Detector:
         """The detectors of ``registry`` it is made of with ``weights`` (empty: its bundled ones), whose files
         its results depend on too; none for a detector of its own."""
         return ()
+
+    @classmethod
+    def mask_model(cls, mask_provider: str) -> str:
+        """The bundled model its ``mask_provider`` loads (``lift2d``'s ``learned``: the segmenter), whose weights
+        its results depend on unless ``detector.weights`` names others; empty: none."""
+        return ""
 
     @classmethod
     def bundled_weights_path(cls) -> Path | None:

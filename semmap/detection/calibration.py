@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from semmap.detection.base import temper
+from semmap.detection.base import DEFAULT_MASK_PROVIDER, temper
 from semmap.detection.models import bundled_file, card_path
 from semmap.io.files import read_numbers, write_numbers
 
@@ -56,20 +56,33 @@ class Calibration:
         return cls(**read_numbers(path, ("bias", "w_support", "w_top", "temperature"), "a calibration"))
 
 
-def calibration_model(detector: str) -> str:
-    """The name of ``detector``'s bundled calibration model (``semmap/data/models/<detector>_calibration/``)."""
-    return f"{detector}_calibration"
+def calibration_name(detector: str, mask_provider: str = "") -> str:
+    """The name of the calibration model fitted for ``detector`` on ``mask_provider``'s masks
+    (``semmap/data/models/<name>/``): ``<detector>_calibration`` for the default provider (or none given),
+    ``<detector>_<provider>_calibration`` for another, since a learned segmenter's masks are wrong in other ways
+    than the degraded renderer's and its objects need their own calibration."""
+    if not mask_provider or mask_provider == DEFAULT_MASK_PROVIDER:
+        return f"{detector}_calibration"
+    return f"{detector}_{mask_provider}_calibration"
 
 
-def bundled_calibration_path(detector: str) -> Path | None:
-    """Where ``detector``'s committed calibration lives (None: it has none)."""
-    name = calibration_model(detector)
+def calibration_model(detector: str, mask_provider: str = "") -> str:
+    """The bundled calibration model ``detector`` uses with ``mask_provider``: the one fitted on that provider's
+    masks where one is committed, else the default provider's (a provider without a fit of its own, such as
+    ``tum_yolo``, is calibrated as the degraded renderer's masks are)."""
+    name = calibration_name(detector, mask_provider)
+    return name if card_path(name).is_file() else calibration_name(detector)
+
+
+def bundled_calibration_path(detector: str, mask_provider: str = "") -> Path | None:
+    """Where the committed calibration ``detector`` uses with ``mask_provider`` lives (None: it has none)."""
+    name = calibration_model(detector, mask_provider)
     return bundled_file(name) if card_path(name).is_file() else None
 
 
-def bundled_calibration(detector: str) -> Calibration | None:
-    """The committed calibration of ``detector``, if it has one."""
-    path = bundled_calibration_path(detector)
+def bundled_calibration(detector: str, mask_provider: str = "") -> Calibration | None:
+    """The committed calibration ``detector`` uses with ``mask_provider``, if it has one."""
+    path = bundled_calibration_path(detector, mask_provider)
     return Calibration.load(path) if path else None
 
 

@@ -34,7 +34,7 @@ from semmap.detection.calibration import bundled_calibration, calibration_model
 from semmap.detection.fusion import (FusedObject, coarse_box, labelled_instances, lift_frame, merge_overlapping,
                                      object_boxes)
 from semmap.detection.priors import fitted_prior
-from semmap.detection.segments import MaskProvider, Segment
+from semmap.detection.segments import SEGMENTER_MODEL, MaskProvider, Segment
 from semmap.errors import InputError
 from semmap.types import Frame, ObjectMap
 
@@ -164,6 +164,10 @@ MASK_PROVIDERS: dict[str, str] = {
     "learned": "semmap.detection.segmenter:LearnedMasks",
 }
 
+#: The bundled model (``semmap/data/models/<name>/``) a named provider loads unless ``detector.weights`` names
+#: other weights: a run's results depend on its file too (``semmap.detection.model_files``).
+PROVIDER_MODELS: dict[str, str] = {"learned": SEGMENTER_MODEL}
+
 
 def load_provider(spec: str, config: DetectorSettings) -> MaskProvider:
     """The mask provider named by ``spec``: a name in ``MASK_PROVIDERS`` or ``package.module:Class``."""
@@ -185,9 +189,14 @@ class Lift2dDetector(Detector):
     def __init__(self, config: DetectorSettings):
         super().__init__(config)
         self.provider = load_provider(config.mask_provider, config)
-        self.calibration = bundled_calibration("lift2d") if config.labels == "calibrated" else None
+        self.calibration = (bundled_calibration("lift2d", config.mask_provider) if config.labels == "calibrated"
+                            else None)
         self._objects: list[FusedObject] = []
         self._bounds = np.zeros((0, 6), np.int64)   # per object: its coarse cells' lowest and highest corner
+
+    @classmethod
+    def mask_model(cls, mask_provider: str) -> str:
+        return PROVIDER_MODELS.get(mask_provider, "")
 
     @property
     def masks(self) -> str:
@@ -197,7 +206,7 @@ class Lift2dDetector(Detector):
     @cached_property
     def fitted_prior(self) -> dict | None:
         """Its labels were fitted with its calibration: the prior is its calibration card's."""
-        return fitted_prior(calibration_model("lift2d"))
+        return fitted_prior(calibration_model("lift2d", self.config.mask_provider))
 
     def check(self, frame: Frame) -> None:
         """The mask provider's own ``check``, where it has one (a user's provider need not)."""

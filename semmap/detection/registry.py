@@ -22,6 +22,7 @@ from semmap.detection.base import Detector, DetectorSettings
 from semmap.detection.calibration import bundled_calibration_path, calibration_model
 from semmap.detection.ensemble import member_candidates
 from semmap.detection.lift2d import MASK_PROVIDERS
+from semmap.detection.models import bundled_file
 from semmap.detection.priors import prior_card
 from semmap.errors import InputError
 
@@ -105,25 +106,28 @@ def make_detector(config: DetectorSettings) -> Detector:
     return detector_class(config.name).build(config, REGISTRY)
 
 
-def model_files(name: str, weights: str = "", class_prior: str = "none") -> list[Path]:
+def model_files(name: str, weights: str = "", class_prior: str = "none", mask_provider: str = "") -> list[Path]:
     """The files detector ``name``'s results depend on beyond its config: its weights (``weights``, or the
-    bundled ones; an ensemble's routing and then its members' files), its bundled calibration, where it has
-    them, and with a ``class_prior`` the cards that state the prior its models were fitted under. A resumed
+    bundled ones; an ensemble's routing and then its members' files; ``lift2d``'s with a ``mask_provider`` that
+    loads a model, ``Detector.mask_model``), the bundled calibration it uses with ``mask_provider``, where it
+    has them, and with a ``class_prior`` the cards that state the prior its models were fitted under. A resumed
     sweep hashes their contents with the config, so retrained weights (or recounted layouts) rerun the jobs
     that used the old ones."""
     cls = detector_class(name)
     files = []
     if cls.bundled_model:
         files.append(Path(weights) if weights else cls.bundled_weights_path())
+    elif cls.mask_model(mask_provider):
+        files.append(Path(weights) if weights else bundled_file(cls.mask_model(mask_provider)))
     members = cls.members(weights, REGISTRY)
     for member in members:
         files += model_files(member, "", class_prior)
-    calibration = bundled_calibration_path(name)
+    calibration = bundled_calibration_path(name, mask_provider)
     if calibration is not None:
         files.append(calibration)
     if class_prior != "none" and not members:   # a detector made of others moves no probabilities itself
         if cls.bundled_model:
             files.append(prior_card(cls.bundled_model, weights)[0])
         elif calibration is not None:
-            files.append(prior_card(calibration_model(name))[0])
+            files.append(prior_card(calibration_model(name, mask_provider))[0])
     return list(dict.fromkeys(files))

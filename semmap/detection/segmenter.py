@@ -41,14 +41,14 @@ from torch.nn import functional as F
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings
 from semmap.detection.models import bundled_file, loaded_net, save_weights
-from semmap.detection.segments import Segment
+from semmap.detection.segments import SEGMENTER_MODEL, Segment
 from semmap.errors import InputError
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
 
 #: The bundled model's name (``semmap/data/models/segmenter/``).
-MODEL = "segmenter"
+MODEL = SEGMENTER_MODEL
 #: Output channels: background first, then ``OBJECT_CLASSES`` in order (class id = 1 + index, as the renderer's
 #: class masks).
 N_OUTPUTS = 1 + len(OBJECT_CLASSES)

@@ -15,6 +15,10 @@ import numpy as np
 from semmap.types import Frame
 
 
+#: The bundled 2D segmenter (``semmap/data/models/segmenter/``): ``lift2d``'s ``learned`` mask provider loads it.
+SEGMENTER_MODEL = "segmenter"
+
+
 @dataclass(frozen=True)
 class Segment:
     """One 2D instance in a frame: its pixel mask and its class scores over ``OBJECT_CLASSES`` (sum <= 1).

@@ -1,7 +1,8 @@
 """A per-frame detector's label calibration (``semmap.detection.calibration``), fitted on random rooms.
 
 Each room is rendered along the active path with the default Kinect noise, and the detector runs on the
-ground-truth poses with its configured (degraded) masks. Every candidate object is labelled as OMQ sees it
+ground-truth poses with its configured masks (``detector.mask_provider``: a learned segmenter's need a fit of
+their own). Every candidate object is labelled as OMQ sees it
 (``targets_of``): the class of the GT object it is assigned to, background for a false positive, or left out
 inside a group. The calibration is fitted on the fit rooms; the evaluation rooms are then scored with one-hot
 labels (the student report's), raw scores and calibrated probabilities, on the same boxes.
@@ -105,20 +106,22 @@ def card_fields(run: Run, cfg: PipelineConfig, fit_seeds: list[int], eval_seeds:
                               "layout": layout_fields(cfg.scene.random_room),
                               "fit_seeds": [fit_seeds[0], fit_seeds[-1]],
                               "held_out_seeds": [eval_seeds[0], eval_seeds[-1]], "frames": frames},
-            "seeds": {"detector_seed": cfg.detector.seed}, "command": run.command,
+            "seeds": {"detector_seed": cfg.detector.seed}, "mask_provider": cfg.detector.mask_provider,
+            "command": run.command,
             "held_out": {"measured_at": run.commit, "labels": {row["labels"]: row for row in table.to_dict("records")}},
             "class_prior": counted_prior(fit_seeds, cfg.scene.random_room)}
 
 
-def render_note(run: Run, detector: str, fit_seeds: list[int], eval_seeds: list[int], frames: int, targets,
-                nll_raw: float, nll_fit: float, calibration, table: pd.DataFrame, minutes: float) -> str:
+def render_note(run: Run, detector: str, mask_provider: str, fit_seeds: list[int], eval_seeds: list[int],
+                frames: int, targets, nll_raw: float, nll_fit: float, calibration, table: pd.DataFrame,
+                minutes: float) -> str:
     """The ``.md`` note of a fit: the rooms, the fit and the OMQ by label mode."""
     return "\n".join([
-        f"# {detector} label calibration", "",
+        f"# {detector} label calibration ({mask_provider} masks)", "",
         f"Made by `{run.command}` in {minutes:.1f} min on the 2-core CPU machine.",
         f"Fitted on random rooms {fit_seeds} ({len(targets)} candidate objects, "
         f"{int((targets < 0).sum())} of them background), {frames} frames each, ground-truth poses, "
-        "the detector's default degraded masks.",
+        f"the detector's masks from `detector.mask_provider={mask_provider}`.",
         f"Mean NLL per object: {nll_raw:.3f} with the raw scores, {nll_fit:.3f} calibrated.",
         f"Calibration: `{calibration}`.", "",
         f"OMQ on held-out random rooms {eval_seeds} by label mode (same boxes):", "", markdown(table), ""])
