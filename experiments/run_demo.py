@@ -9,8 +9,9 @@ Makefile's ``demo`` target), each as a user would from the shell, and writes ``r
 run's summary lines, the score table and the first per-class rows, then the commit, the date, the wall time of
 the two commands and how the frames were read. ``make reports`` copies it into the README's output block.
 Then the same scene runs again with each registration of ``--second`` (into ``outputs/demo_<registration>``,
-reading the frames the demo cached), and the wall time and stage times of each such second run are appended:
-what a user waits for when comparing registrations on a scene already rendered.
+reading the frames the demo cached), and the wall time and stage times of each such second run are appended
+as it finishes (a failed one as its exit status; the script then exits with it): what a user waits for when
+comparing registrations on a scene already rendered.
 """
 
 from __future__ import annotations
@@ -45,11 +46,22 @@ def kept(run_log: str, eval_out: str) -> list[str]:
     return lines
 
 
-def second_run(registration: str, wall_s: float, run_log: str) -> str:
-    """The line of one second run: its registration, its wall time and the run's stage times."""
-    stages = next((m[1] for line in run_log.splitlines() if (m := SUMMARY.search(line))
+def second_run(registration: str, wall_s: float, run: subprocess.CompletedProcess) -> str:
+    """The line of one second run: its registration, its wall time and the run's stage times, or its exit status
+    where it failed."""
+    head = f"second run, semmap run registration={registration} on the cached frames: "
+    if run.returncode:
+        return head + f"failed with exit status {run.returncode} after {wall_s:.0f} s"
+    stages = next((m[1] for line in (run.stderr + run.stdout).splitlines() if (m := SUMMARY.search(line))
                    and m[1].startswith("time per stage")), "time per stage: not logged")
-    return f"second run, semmap run registration={registration} on the cached frames: {wall_s:.0f} s wall; {stages}"
+    return head + f"{wall_s:.0f} s wall; {stages}"
+
+
+def timed(args: list[str]) -> tuple[subprocess.CompletedProcess, float]:
+    """``semmap ARGS`` run from the repository's root as a user would from the shell, and its wall time."""
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "semmap.cli", *args], cwd=ROOT, capture_output=True, text=True)
+    return proc, time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,39 +70,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--second", nargs="*", default=["icp", "fgr_icp"], metavar="REGISTRATION",
                         help="registrations of the second runs, on the frames the demo cached")
     args = parser.parse_args(argv)
-    semmap = [sys.executable, "-m", "semmap.cli"]
+    failed = 0
     with tempfile.TemporaryDirectory() as cache:
         extra = [] if args.cached else [f"frame_cache.dir={cache}"]
-        start = time.perf_counter()
-        run = subprocess.run([*semmap, "run", "hydra.run.dir=outputs/demo", *extra], cwd=ROOT, capture_output=True,
-                             text=True)
+        run, run_s = timed(["run", "hydra.run.dir=outputs/demo", *extra])
         if run.returncode:
             sys.stderr.write(run.stderr)
             return run.returncode
-        evaluation = subprocess.run([*semmap, "eval", "outputs/demo/results.json", "--per-class"], cwd=ROOT,
-                                    capture_output=True, text=True, check=True)
-        wall = time.perf_counter() - start
-        seconds = []
+        evaluation, eval_s = timed(["eval", "outputs/demo/results.json", "--per-class"])
+        if evaluation.returncode:
+            sys.stderr.write(evaluation.stderr)
+            return evaluation.returncode
+        frames = "frame cache as it was" if args.cached else "frames rendered into an empty frame cache"
+        when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+        lines = kept(run.stderr + run.stdout, evaluation.stdout)
+        options = (" --cached" if args.cached else "") + (f" --second {' '.join(args.second)}" if args.second else "")
+        lines.append(f"(commit {checkout_commit(ROOT)}, {when}: {run_s + eval_s:.0f} s wall for both commands, "
+                     f"{frames}; python experiments/run_demo.py{options})")
+        OUT.parent.mkdir(parents=True, exist_ok=True)
+        OUT.write_text("\n".join(lines) + "\n")      # the demo's block stands even if a second run fails
         for registration in args.second:
-            start = time.perf_counter()
-            again = subprocess.run([*semmap, "run", f"registration={registration}",
-                                    f"hydra.run.dir=outputs/demo_{registration}", *extra], cwd=ROOT,
-                                   capture_output=True, text=True)
+            again, again_s = timed(["run", f"registration={registration}",
+                                    f"hydra.run.dir=outputs/demo_{registration}", *extra])
             if again.returncode:
                 sys.stderr.write(again.stderr)
-                return again.returncode
-            seconds.append((registration, time.perf_counter() - start, again.stderr + again.stdout))
-    frames = "frame cache as it was" if args.cached else "frames rendered into an empty frame cache"
-    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
-    lines = kept(run.stderr + run.stdout, evaluation.stdout)
-    options = (" --cached" if args.cached else "") + (f" --second {' '.join(args.second)}" if args.second else "")
-    lines.append(f"(commit {checkout_commit(ROOT)}, {when}: {wall:.0f} s wall for both commands, {frames}; "
-                 f"python experiments/run_demo.py{options})")
-    lines += [second_run(registration, wall_s, log) for registration, wall_s, log in seconds]
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text("\n".join(lines) + "\n")
+                failed = again.returncode
+            with OUT.open("a") as block:
+                block.write(second_run(registration, again_s, again) + "\n")
     sys.stdout.write(OUT.read_text())
-    return 0
+    return failed
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import ast
 import importlib.util
 import itertools
 import json
+import subprocess
 
 import numpy as np
 import pytest
@@ -206,12 +207,19 @@ def test_the_demo_block_keeps_the_runs_summary_the_scores_and_the_first_class_ro
                          "| apple |", "..."]
 
 
-def test_a_second_runs_line_names_its_registration_its_wall_time_and_its_stage_times():
+def test_a_second_runs_line_names_its_registration_its_wall_time_and_its_stage_times_or_its_failure():
     demo = _script("run_demo")
+
+    def run(stderr: str, returncode: int = 0) -> subprocess.CompletedProcess:
+        return subprocess.CompletedProcess([], returncode, "", stderr)
+
     run_log = "[2026][semmap.pipeline][INFO] - time per stage: source 2.1 s, registration 30.0 s\n"
-    assert demo.second_run("icp", 41.6, run_log) == ("second run, semmap run registration=icp on the cached frames: "
-                                                     "42 s wall; time per stage: source 2.1 s, registration 30.0 s")
-    assert demo.second_run("gt", 5.0, "no summary").endswith("5 s wall; time per stage: not logged")
+    assert demo.second_run("icp", 41.6, run(run_log)) == (
+        "second run, semmap run registration=icp on the cached frames: "
+        "42 s wall; time per stage: source 2.1 s, registration 30.0 s")
+    assert demo.second_run("gt", 5.0, run("no summary")).endswith("5 s wall; time per stage: not logged")
+    assert demo.second_run("fgr", 3.2, run(run_log, 1)).endswith("on the cached frames: failed with exit status 1 "
+                                                                 "after 3 s")
 
 
 def test_the_scripts_import_the_package_and_no_other_script_and_edit_no_import_path():
