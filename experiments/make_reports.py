@@ -34,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(__file__).resolve().parents[1]
     stale = []
     reports = root / "reports" / "detectors"
-    headline = headline_table(pd.read_csv(reports / "omq.csv"), pd.read_csv(reports / "default_registration.csv"))
+    headline = headline_table(pd.read_csv(reports / "omq.csv"), pd.read_csv(reports / "default_registration.csv"),
+                              pd.read_csv(root / "reports" / "segmenter" / "lift2d_twins.csv"))
     fresh_csv = headline.to_csv(index=False)
     if not (root / HEADLINE).exists() or (root / HEADLINE).read_text() != fresh_csv:
         stale.append(Path(HEADLINE))

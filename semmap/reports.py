@@ -142,13 +142,20 @@ _POSES = {"ground truth": "ground truth", "gt": "ground truth", "online": "estim
           "fgr_icp": "estimated (`fgr_icp`)"}
 
 
-def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame) -> pd.DataFrame:
+#: The headline's column of ``lift2d`` with the learned segmenter's masks.
+LEARNED = "lift2d (learned segmenter)"
+
+
+def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame,
+                   learned: pd.DataFrame | None = None) -> pd.DataFrame:
     """The README's results: mean OMQ per detector on the minirooms and the houses (active path), under ground-truth
-    and estimated poses, each row with the commit it was measured at.
+    and estimated poses, each row with the commits it was measured at.
 
     ``omq`` is ``reports/detectors/omq.csv`` (every detector, ground truth and ``fgr_icp``), ``default_registration``
-    ``reports/detectors/default_registration.csv`` (the oracle and lift2d under ``online``, the default). The
-    columns are the registered detectors ``omq`` measured, in the registry's order.
+    ``reports/detectors/default_registration.csv`` (the oracle and lift2d under ``online``, the default), and
+    ``learned`` ``reports/segmenter/lift2d_twins.csv`` (lift2d with the learned segmenter's masks, by
+    registration), its column beside the degraded renderer's. The columns are the registered detectors ``omq``
+    measured, in the registry's order.
     """
     detectors = [d for d in DETECTORS if d in omq.columns]
     rows = []
@@ -160,7 +167,18 @@ def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame) -> pd.
         by_detector = dict(zip(online["detector"], online[column]))
         rows.append({"poses": _POSES["online"], "scenes": scenes, **{d: by_detector.get(d) for d in detectors},
                      "commit": ", ".join(sorted(set(online["commit"])))})
+    for row in rows if learned is not None else []:
+        match = learned[learned["registration"].map(_POSES) == row["poses"]]
+        row[LEARNED] = float(match["omq_miniroom" if row["scenes"].startswith("miniroom") else "omq_house"].iloc[0]) \
+            if len(match) else None
+        if len(match):
+            row["commit"] = ", ".join(sorted({*str(row["commit"]).split(", "), *map(str, match["commit"])}))
     order = {name: i for i, name in enumerate(dict.fromkeys(_POSES.values()))}
     table = pd.DataFrame(rows)
+    if LEARNED in table.columns:
+        columns = list(table.columns)
+        columns.remove(LEARNED)
+        columns.insert(columns.index("lift2d") + 1, LEARNED)
+        table = table[columns]
     return (table.sort_values("poses", key=lambda c: c.map(order), kind="stable")
             .rename(columns={"lift2d": "lift2d (degraded renderer masks)"}).reset_index(drop=True))

@@ -61,13 +61,17 @@ def test_the_headline_takes_the_active_path_rows_and_the_default_registration_wi
                              "commit": "ccc"},
                             {"registration": "online", "detector": "oracle", "omq_miniroom": 0.7, "omq_house": 0.4,
                              "commit": "ccc"}])
-    table = headline_table(omq, default)
+    learned = pd.DataFrame([{"registration": "gt", "detector": "lift2d", "omq_miniroom": 0.2, "omq_house": 0.1,
+                             "commit": "ddd"}])
+    table = headline_table(omq, default, learned)
     assert list(table["poses"]) == ["ground truth", "estimated (`online`)", "estimated (`online`)",
                                     "estimated (`fgr_icp`)"]
-    assert list(table["commit"]) == ["aaa", "ccc", "ccc", "aaa"]
+    assert list(table["commit"]) == ["aaa, ddd", "ccc", "ccc", "aaa"]
     assert table.loc[1, "oracle"] == 0.7 and table.loc[2, "oracle"] == 0.4 and pd.isna(table.loc[1, "bev"])
-    assert list(table.columns) == ["poses", "scenes", "oracle", "lift2d (degraded renderer masks)", "geometric", "bev",
-                                   "votenet", "ensemble", "commit"]
+    assert table.loc[0, "lift2d (learned segmenter)"] == 0.2 and pd.isna(table.loc[3, "lift2d (learned segmenter)"])
+    assert list(table.columns) == ["poses", "scenes", "oracle", "lift2d (degraded renderer masks)",
+                                   "lift2d (learned segmenter)", "geometric", "bev", "votenet", "ensemble", "commit"]
+    assert "lift2d (learned segmenter)" not in headline_table(omq, default).columns
 
 
 def test_a_measurement_names_its_commit_and_marks_code_changes_but_not_results(tmp_path):
