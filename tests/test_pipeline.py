@@ -177,6 +177,27 @@ def test_lift2d_on_frames_without_masks_fails_naming_the_field_before_registerin
     assert not (out / "trajectory_est.txt").exists()   # it failed on the first frame, not after the registration
 
 
+def test_a_recording_without_masks_runs_with_the_default_detector_on_the_learned_segmenter(tmp_path):
+    """A sequence folder as a user's camera would give it (no instance/ or class/ masks): scene=sequence runs
+    the default detector, lift2d, with the bundled 2D segmenter."""
+    import shutil
+
+    folder = tmp_path / "recording"
+    render = subprocess.run([sys.executable, "-m", "semmap.cli", "scene", "render", "scene=miniroom_1",
+                             "path.max_frames=3", *SMALL, f"out={folder}", "--no-progress"], capture_output=True,
+                            text=True, timeout=600)
+    assert render.returncode == 0, render.stderr
+    shutil.rmtree(folder / "instance")
+    shutil.rmtree(folder / "class")
+    (folder / "instances.json").unlink()
+    proc, out = semmap_run(["scene=sequence", f"scene.root={folder}", "registration=gt", "record.enabled=false"],
+                           tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    detector = yaml.safe_load((out / ".hydra" / "config.yaml").read_text())["detector"]
+    assert detector["name"] == "lift2d" and detector["mask_provider"] == "learned"
+    assert json.loads((out / "metrics.json").read_text())["masks"] == "learned" and (out / "results.json").exists()
+
+
 def test_lift2d_on_the_tum_cabinet_reads_its_yolo_boxes_by_default(tmp_path):
     proc, out = semmap_run(["scene=tum_fr3_cabinet", "registration=gt", "max_frames=4", "detector=lift2d",
                             "detector.min_observations=1", "record.enabled=false"], tmp_path)
@@ -261,4 +282,13 @@ def test_a_finished_run_counts_as_done_only_while_its_detector_weights_are_uncha
     assert config_hash(_job_config(["detector=bev", f"detector.weights={weights}"])) == before
     assert model_files("bev") == [bundled_weights_path()] and model_files("oracle") == []
     assert [p.name for p in model_files("lift2d")] == ["lift2d_calibration.json"]
+    assert [p.name for p in model_files("lift2d", mask_provider="learned")] == ["segmenter.pt",
+                                                                               "lift2d_learned_calibration.json"]
+    assert model_files("lift2d", str(weights), mask_provider="learned")[0] == weights
+    segmenter = tmp_path / "segmenter.pt"            # the learned mask provider's network counts as well
+    shutil.copy(model_files("lift2d", mask_provider="learned")[0], segmenter)
+    learned = ["detector=lift2d", "detector.mask_provider=learned", f"detector.weights={segmenter}"]
+    before = config_hash(_job_config(learned))
+    segmenter.write_bytes(segmenter.read_bytes() + b"retrained")
+    assert config_hash(_job_config(learned)) != before
     assert [p.name for p in model_files("geometric", class_prior="benchbot")] == ["geometric.npz", "card.json"]
