@@ -34,7 +34,8 @@ REQUIRED_FIELDS = ("name", "file", "sha256", "parent", "parent_source", "commit"
 #: that commit, ``why`` what changed since.
 REPRODUCE_FIELDS = ("command", "writes", "why")
 #: The bundled models, one folder each under ``semmap/data/models``.
-BUNDLED = ("bev", "geometric", "votenet", "ensemble", "lift2d_calibration", "segmenter", "change_model")
+BUNDLED = ("bev", "geometric", "votenet", "ensemble", "lift2d_calibration", "lift2d_learned_calibration", "segmenter",
+           "change_model")
 
 
 def models_root() -> Path:

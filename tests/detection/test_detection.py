@@ -11,7 +11,8 @@ import pytest
 
 from semmap.detection import CLASS_LIST, DetectorConfig, MaskNoiseConfig, make_detector
 from semmap.detection.base import OBJECT_CLASSES, finalise, floor_height, rest_on_supports, temper
-from semmap.detection.calibration import Calibration, bundled_calibration, fit
+from semmap.detection.calibration import (Calibration, bundled_calibration, calibration_model, calibration_name,
+                                         fit)
 from semmap.detection.fusion import instance_mask, labelled_instances
 from semmap.detection.lift2d import Segment, erode
 from semmap.errors import InputError
@@ -356,6 +357,17 @@ def test_bundled_lift2d_calibration_is_committed_and_lift2d_uses_it():
     assert calibration is not None and calibration.temperature > 0
     assert make_detector(DetectorConfig(name="lift2d")).calibration == calibration
     assert make_detector(DetectorConfig(name="lift2d", labels="one_hot")).calibration is None
+
+
+def test_each_mask_provider_takes_the_calibration_fitted_on_its_masks_else_the_default_providers():
+    assert calibration_name("lift2d") == calibration_name("lift2d", "degraded_renderer") == "lift2d_calibration"
+    assert calibration_name("lift2d", "learned") == "lift2d_learned_calibration"
+    learned = bundled_calibration("lift2d", "learned")
+    assert learned is not None and learned != bundled_calibration("lift2d")
+    assert make_detector(DetectorConfig(name="lift2d", mask_provider="learned")).calibration == learned
+    assert calibration_model("lift2d", "tum_yolo") == "lift2d_calibration"   # no fit of its own
+    assert make_detector(DetectorConfig(name="lift2d", mask_provider="tum_yolo")).calibration == (
+        bundled_calibration("lift2d"))
 
 
 def test_bad_calibration_file_names_the_file_and_field(tmp_path):

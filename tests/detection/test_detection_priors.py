@@ -51,15 +51,16 @@ def _training_prior() -> np.ndarray:
 
 @pytest.mark.slow
 def test_the_cards_training_counts_are_those_of_the_training_layouts():
-    """Every card with counted training layouts of the current layout version (geometric's and bev's) holds
-    the counts its layouts give, drawn again."""
+    """Every card with counted training layouts of the current layout version (geometric's, bev's, the learned
+    masks' calibration's) holds the counts its layouts give, drawn again."""
     counted = [load_card(name) for name in BUNDLED if (load_card(name)["class_prior"] or {}).get("kind") == "counts"]
     assert {card["name"] for card in counted} >= {"geometric", "bev"}
     drawn = {}   # cards trained on the same layouts share one draw
     for card in counted:
         prior = card["class_prior"]
         assert prior["layout_version"] == LAYOUT_VERSION, f"{card['name']} was fitted on older layouts"
-        assert prior["seeds"] == card["training_data"]["train_seeds"]
+        data = card["training_data"]
+        assert prior["seeds"] == data.get("train_seeds", data.get("fit_seeds"))   # a calibration's: its fit rooms
         key = (tuple(prior["seeds"]), tuple(sorted(prior["layout"].items())))
         if key not in drawn:
             config = parse_room_config([f"{k}={v}" for k, v in prior["layout"].items()])
