@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,14 @@ def gt_doc(objects: list[dict], env=("testroom", 1), synonyms=None) -> dict:
     gt["synonyms"] = {} if synonyms is None else synonyms
     return {"environment": {"name": env[0], "variant": env[1]}, "format": {"name": "object_map_ground_truth"},
             "ground_truth": gt}
+
+
+def pytest_configure(config) -> None:
+    """`make test` runs two pytest-xdist workers on the two cores: each runs OpenMP (open3d, small_gicp, torch) on
+    one thread, as a sweep's jobs do, so that two pools of spinning threads do not contend for the cores. A test
+    that is about thread counts sets them itself."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 @pytest.fixture
