@@ -169,9 +169,8 @@ def headline_table(omq: pd.DataFrame, default_registration: pd.DataFrame,
                      "commit": ", ".join(sorted(set(online["commit"])))})
     for row in rows if learned is not None else []:
         match = learned[learned["registration"].map(_POSES) == row["poses"]]
-        row[LEARNED] = float(match["omq_miniroom" if row["scenes"].startswith("miniroom") else "omq_house"].iloc[0]) \
-            if len(match) else None
-        if len(match):
+        if len(match):   # a row without one is left empty
+            row[LEARNED] = float(match["omq_miniroom" if row["scenes"].startswith("miniroom") else "omq_house"].iloc[0])
             row["commit"] = ", ".join(sorted({*str(row["commit"]).split(", "), *map(str, match["commit"])}))
     order = {name: i for i, name in enumerate(dict.fromkeys(_POSES.values()))}
     table = pd.DataFrame(rows)

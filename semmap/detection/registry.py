@@ -117,8 +117,8 @@ def model_files(name: str, weights: str = "", class_prior: str = "none", mask_pr
     files = []
     if cls.bundled_model:
         files.append(Path(weights) if weights else cls.bundled_weights_path())
-    elif cls.mask_model(mask_provider):
-        files.append(Path(weights) if weights else bundled_file(cls.mask_model(mask_provider)))
+    elif mask_model := cls.mask_model(mask_provider):
+        files.append(Path(weights) if weights else bundled_file(mask_model))
     members = cls.members(weights, REGISTRY)
     for member in members:
         files += model_files(member, "", class_prior)

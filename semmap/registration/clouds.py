@@ -20,6 +20,17 @@ MIN_POINTS = 300
 PLANE_ITERATIONS = 1000
 #: ``level_on_floor`` looks at most this many of a frame's largest planes for its floor.
 PLANE_SEARCH_LIMIT = 4
+#: A normal is fitted to at most this many neighbours within ``NORMAL_RADIUS_VOXELS`` voxels of its point.
+NORMAL_NEIGHBOURS = 30
+NORMAL_RADIUS_VOXELS = 2.5
+
+
+def with_normals(pcd: o3d.geometry.PointCloud, voxel: float) -> o3d.geometry.PointCloud:
+    """``pcd`` (in place) given unit normals at ``voxel``, each the plane fitted to its neighbours; their sign is
+    arbitrary. Every registration cloud's normals (a frame's, a coarse level's, FGR's) are fitted so."""
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=NORMAL_RADIUS_VOXELS * voxel,
+                                                              max_nn=NORMAL_NEIGHBOURS))
+    return pcd
 
 
 def registration_points(frame: Frame, clouds: CloudsConfig, pose: np.ndarray | None = None) -> np.ndarray:
@@ -46,7 +57,7 @@ def frame_cloud(frame: Frame, clouds: CloudsConfig, voxel: float | None = None,
     pcd = pcd.voxel_down_sample(voxel)
     if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
         return pcd
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    with_normals(pcd, voxel)
     camera = np.zeros(3) if pose is None else np.asarray(pose, float)[:3, 3]
     if pose is None:
         pcd.orient_normals_towards_camera_location(camera)

@@ -18,12 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
+from semmap.registration.clouds import NORMAL_RADIUS_VOXELS, with_normals
+
 #: Tensor clouds for Open3D's tensor ICP are single precision: ample for indoor scenes tens of metres across.
 DTYPE = o3d.core.float32
-#: Neighbours of a point's colour gradient fit (Open3D's default), within 2.5 voxels as its normal's.
+#: Neighbours of a point's colour gradient fit (Open3D's default), within ``NORMAL_RADIUS_VOXELS`` as its normal's.
 GRADIENT_NEIGHBOURS = 30
-#: A coarse level's normals are fitted over this many of its voxels, as the fine cloud's are (``frame_cloud``).
-NORMAL_RADIUS_VOXELS = 2.5
 _OFFSET = 1 << 20   # voxel indices are packed into 21 bits per axis: +-2^20 voxels (31 km at 3 cm)
 
 
@@ -93,16 +93,15 @@ def level_from_sums(voxel: float, sums: np.ndarray, counts: np.ndarray) -> Level
 
 
 def _normals(points: np.ndarray, guess: np.ndarray, voxel: float) -> np.ndarray:
-    """Normals fitted to ``points`` over ``NORMAL_RADIUS_VOXELS`` voxels, turned to agree with ``guess``."""
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=NORMAL_RADIUS_VOXELS * voxel, max_nn=30))
-    normals = np.asarray(cloud.normals)
+    """Normals fitted to ``points`` as the fine cloud's are (``clouds.with_normals``), turned to agree with
+    ``guess``."""
+    normals = np.asarray(with_normals(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)), voxel).normals)
     return np.where((np.einsum("ij,ij->i", normals, guess) < 0)[:, None], -normals, normals)
 
 
 def _gradients(level: Level) -> np.ndarray:
     cloud = level.tensor
-    cloud.estimate_color_gradients(max_nn=GRADIENT_NEIGHBOURS, radius=2.5 * level.voxel)
+    cloud.estimate_color_gradients(max_nn=GRADIENT_NEIGHBOURS, radius=NORMAL_RADIUS_VOXELS * level.voxel)
     return cloud.point.color_gradients.numpy().astype(float)
 
 

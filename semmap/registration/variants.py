@@ -12,7 +12,7 @@ import open3d as o3d
 
 from semmap.errors import InputError
 from semmap.registration.base import Registrar, pose_difference
-from semmap.registration.clouds import MIN_POINTS, frame_cloud
+from semmap.registration.clouds import MIN_POINTS, frame_cloud, with_normals
 from semmap.registration.local_model import Level, LocalModel, Scan, make_scan
 from semmap.registration.settings import CloudsConfig, RegistrationSettings
 from semmap.types import Frame
@@ -371,10 +371,9 @@ class FgrSeed(Registrar):
         self._source = full
         source = full.voxel_down_sample(voxel)
         target = self._map.voxel_down_sample(voxel)
-        for pcd in (source, target):
-            pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
         if len(source.points) < MIN_POINTS or len(target.points) < MIN_POINTS:
             return None
+        source, target = with_normals(source, voxel), with_normals(target, voxel)
         pose = fgr(source, target, voxel, self.config.fgr.distance_voxels)
         return None if pose is None else (pose, *evaluate(source, target, pose, self.config.clouds))
 
