@@ -137,6 +137,23 @@ def _to_world(frame: Frame, pose: np.ndarray, stride: int, rows: np.ndarray, col
     return points
 
 
+def vectors(array: np.ndarray) -> o3d.utility.Vector3dVector:
+    """An N x 3 array as Open3D's ``Vector3dVector``, made contiguous float64 first: Open3D copies such an array in
+    one pass, and anything else (float32 colours, a column slice) element by element, tens of times slower."""
+    return o3d.utility.Vector3dVector(np.ascontiguousarray(array, dtype=np.float64))
+
+
+def point_cloud(points: np.ndarray, colors: np.ndarray | None = None,
+                normals: np.ndarray | None = None) -> o3d.geometry.PointCloud:
+    """Open3D's legacy cloud of ``points`` (N x 3) with the ``colors`` and ``normals`` given (``vectors``)."""
+    pcd = o3d.geometry.PointCloud(vectors(points))
+    if colors is not None:
+        pcd.colors = vectors(colors)
+    if normals is not None:
+        pcd.normals = vectors(normals)
+    return pcd
+
+
 def _depth_valid(depth: np.ndarray, max_depth: float) -> np.ndarray:
     valid = (depth > 0) & (depth <= max_depth)   # NaN fails both tests
     if not np.isfinite(max_depth):
@@ -146,9 +163,7 @@ def _depth_valid(depth: np.ndarray, max_depth: float) -> np.ndarray:
 
 def voxel_downsample(points: np.ndarray, colors: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
     """One averaged point (and colour) per occupied voxel of side ``voxel`` metres (Open3D)."""
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    pcd.colors = o3d.utility.Vector3dVector(colors)
-    down = pcd.voxel_down_sample(voxel)
+    down = point_cloud(points, colors).voxel_down_sample(voxel)
     return np.asarray(down.points), np.asarray(down.colors)
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from semmap.geometry import back_project, pack_cells
+from semmap.geometry import back_project, pack_cells, point_cloud
 from semmap.io.files import atomic_write
 from semmap.types import Frame, check_rigid
 
@@ -301,9 +301,7 @@ class WorldMap:
     def point_cloud(self) -> o3d.geometry.PointCloud:
         """``points()`` as a coloured Open3D point cloud."""
         points, colors = self.points()
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-        cloud.colors = o3d.utility.Vector3dVector(colors)
-        return cloud
+        return point_cloud(points, colors)
 
     def mesh(self) -> o3d.geometry.TriangleMesh:
         """The TSDF grid's coloured triangle mesh; ValueError unless the map was made with ``tsdf=True``.

@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from semmap.geometry import BLOCK_MAX_SPREAD, back_project, block_means, lift_mask, pack_cells
+from semmap.geometry import BLOCK_MAX_SPREAD, back_project, block_means, lift_mask, pack_cells, point_cloud
 from semmap.mapping import MappingConfig, VoxelIndex, WorldMap
 from semmap.sources.synthetic.generate import RenderJob, build_job_scene
 from semmap.sources.synthetic.paths import PathConfig
@@ -129,6 +129,16 @@ def test_a_pixel_block_becomes_the_mean_of_its_valid_points_unless_it_spans_a_de
     assert len(points) == len(expected) == 12 * 16 - 3
     np.testing.assert_allclose(points, np.array(expected), atol=1e-5)
     np.testing.assert_allclose(colors, np.array(expected_colors), atol=1e-6)
+
+
+def test_open3d_clouds_keep_the_values_of_single_precision_and_sliced_arrays():
+    rng = np.random.default_rng(0)
+    wide = rng.random((50, 4))
+    colors = rng.random((50, 3)).astype(np.float32)
+    cloud = point_cloud(wide[:, :3], colors, normals=wide[:, 1:])
+    np.testing.assert_array_equal(np.asarray(cloud.points), wide[:, :3])
+    np.testing.assert_array_equal(np.asarray(cloud.colors), colors.astype(np.float64))
+    np.testing.assert_array_equal(np.asarray(cloud.normals), wide[:, 1:])
 
 
 def test_a_plane_s_pixel_blocks_average_to_points_on_it():

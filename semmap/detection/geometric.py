@@ -61,6 +61,7 @@ import open3d as o3d
 from scipy import ndimage
 
 from semmap.detection.base import OBJECT_CLASSES, DetectorSettings, PointMapDetector, box_from_points, finalise
+from semmap.geometry import point_cloud
 from semmap.types import ObjectMap
 
 log = logging.getLogger(__name__)
@@ -187,7 +188,7 @@ def find_structure(points: np.ndarray, seed: int = 0) -> Structure:
         idx = np.flatnonzero(free)
         if len(idx) < max(MIN_PLANE_SHARE * len(sample), 3):
             break
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample[idx]))
+        cloud = point_cloud(sample[idx])
         _, inliers = cloud.segment_plane(PLANE_DISTANCE, 3, PLANE_ITERATIONS)
         inliers = idx[np.asarray(inliers, int)]
         if len(inliers) < MIN_PLANE_SHARE * len(sample):

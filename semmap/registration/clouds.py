@@ -9,7 +9,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial.transform import Rotation
 
-from semmap.geometry import back_project, block_means
+from semmap.geometry import back_project, block_means, point_cloud, vectors
 from semmap.registration.settings import CloudsConfig
 from semmap.types import Frame
 
@@ -52,9 +52,7 @@ def frame_cloud(frame: Frame, clouds: CloudsConfig, voxel: float | None = None,
     """The frame's registration points (camera frame unless ``pose`` is given), voxel-down-sampled, with normals."""
     voxel = voxel or clouds.voxel_size
     points, colors = _points_and_colors(frame, clouds, pose)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    pcd.colors = o3d.utility.Vector3dVector(colors)
-    pcd = pcd.voxel_down_sample(voxel)
+    pcd = point_cloud(points, colors).voxel_down_sample(voxel)
     if len(pcd.points) < MIN_POINTS:   # nothing (close enough) in view: callers treat it as a failed step
         return pcd
     with_normals(pcd, voxel)
@@ -94,7 +92,7 @@ def snap_planes(pcd: o3d.geometry.PointCloud, camera: np.ndarray, n_planes: int,
         normals[idx] = normal
         free = np.setdiff1d(free, idx, assume_unique=True)
         snapped += 1
-    pcd.points, pcd.normals = o3d.utility.Vector3dVector(points), o3d.utility.Vector3dVector(normals)
+    pcd.points, pcd.normals = vectors(points), vectors(normals)
     return snapped
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 
+from semmap.geometry import point_cloud
 from semmap.registration.clouds import NORMAL_RADIUS_VOXELS, with_normals
 
 #: Tensor clouds for Open3D's tensor ICP are single precision: ample for indoor scenes tens of metres across.
@@ -95,7 +96,7 @@ def level_from_sums(voxel: float, sums: np.ndarray, counts: np.ndarray) -> Level
 def _normals(points: np.ndarray, guess: np.ndarray, voxel: float) -> np.ndarray:
     """Normals fitted to ``points`` as the fine cloud's are (``clouds.with_normals``), turned to agree with
     ``guess``."""
-    normals = np.asarray(with_normals(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)), voxel).normals)
+    normals = np.asarray(with_normals(point_cloud(points), voxel).normals)
     return np.where((np.einsum("ij,ij->i", normals, guess) < 0)[:, None], -normals, normals)
 
 
@@ -206,8 +207,5 @@ class LocalModel:
         """The finest level as Open3D's legacy cloud, with normals: fitness and information are measured on it."""
         if self._cloud is None:
             fine = self.levels[-1] if self._sums else Level(0.0, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
-            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(fine.points)))
-            cloud.colors = o3d.utility.Vector3dVector(np.ascontiguousarray(fine.colors))
-            cloud.normals = o3d.utility.Vector3dVector(np.ascontiguousarray(fine.normals))
-            self._cloud = cloud
+            self._cloud = point_cloud(fine.points, fine.colors, fine.normals)
         return self._cloud

@@ -41,6 +41,7 @@ import open3d as o3d
 import small_gicp
 
 from semmap.registration.base import Registrar, pose_difference
+from semmap.geometry import point_cloud
 from semmap.registration.clouds import MIN_POINTS, registration_points
 from semmap.registration.settings import OnlineConfig, RegistrationSettings
 from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate
@@ -427,8 +428,8 @@ class Online(Registrar):
             to_keyframe = np.linalg.inv(keyframe.pose)
             cloud = o3d.geometry.PointCloud()
             for other in self._keyframes[max(j - reach, 0):j + reach + 1]:
-                part = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(other.observation.cloud.points()[:, :3]))
-                part.normals = o3d.utility.Vector3dVector(other.observation.cloud.normals()[:, :3])
+                part = point_cloud(other.observation.cloud.points()[:, :3],
+                                   normals=other.observation.cloud.normals()[:, :3])
                 cloud += part.transform(np.eye(4) if other is keyframe else to_keyframe @ other.pose)
             cloud = cloud.voxel_down_sample(voxel)
             cloud.normalize_normals()

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import open3d as o3d
 import torch
 from scipy.optimize import minimize_scalar
 from tqdm import tqdm
@@ -28,6 +27,7 @@ from semmap.detection.geometric import (CLASSIFIER_LABELS, CLUSTER_VOXEL, FEATUR
                                         GeometricClassifier, Segmentation, cluster_points, find_structure, segment,
                                         select_candidates)
 from semmap.evaluation.omq import score_map
+from semmap.geometry import point_cloud
 from semmap.io.benchbot import ClassVocabulary
 from semmap.sources.synthetic.random_scene import random_ground_truth
 from semmap.training.cards import Run
@@ -248,7 +248,7 @@ def time_segmentation(points: np.ndarray, colors: np.ndarray, options: Geometric
     t_grid = time.perf_counter() - start
     eps = CLUSTER_VOXEL * np.sqrt(3)
     start = time.perf_counter()
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rest))
+    pcd = point_cloud(rest)
     db = np.asarray(pcd.cluster_dbscan(eps=eps, min_points=1))
     t_db = time.perf_counter() - start
     start = time.perf_counter()

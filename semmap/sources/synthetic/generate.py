@@ -18,7 +18,7 @@ import open3d as o3d
 from tqdm import tqdm
 
 from semmap.config import register_schema
-from semmap.geometry import back_project, voxel_downsample
+from semmap.geometry import back_project, point_cloud, voxel_downsample
 from semmap.io.benchbot import load_ground_truths
 from semmap.sources.sequence import SequenceWriter, load_sequence
 from semmap.sources.synthetic.paths import PathConfig, RobotPath, plan_path
@@ -121,8 +121,7 @@ def write_scene_cloud(folder: str | Path, voxel: float = 0.02, stride: int = 2) 
     for frame in seq:
         p, c = back_project(frame, stride=stride)
         points, colors = voxel_downsample(np.vstack([points, p]), np.vstack([colors, c]), voxel)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    pcd.colors = o3d.utility.Vector3dVector(colors)
+    pcd = point_cloud(points, colors)
     out = Path(folder) / "cloud.ply"
     tmp = out.with_name(".cloud.tmp.ply")
     if not o3d.io.write_point_cloud(str(tmp), pcd):
