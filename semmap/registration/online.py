@@ -33,7 +33,6 @@ counts it twice and bends the graph along its systematic drift.
 from __future__ import annotations
 
 import logging
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +44,7 @@ from semmap.geometry import point_cloud
 from semmap.registration.clouds import MIN_POINTS, registration_points
 from semmap.registration.settings import OnlineConfig, RegistrationSettings
 from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate
+from semmap.threads import DEFAULT_THREADS
 from semmap.types import Frame
 
 log = logging.getLogger(__name__)
@@ -56,20 +56,6 @@ RMSE_STRIDE = 2
 #: Loop verification: VGICP's iterations, and how many keyframes' voxel maps are kept for it.
 LOOP_ITERATIONS = 30
 LOOP_MAPS = 64
-
-
-def default_threads(environ=os.environ) -> int:
-    """The threads OpenMP takes by default: ``OMP_NUM_THREADS`` where it is set (a sweep sets 1 per job), else
-    every core this process may run on."""
-    try:
-        return max(int(environ["OMP_NUM_THREADS"].split(",")[0]), 1)
-    except (KeyError, ValueError):
-        return len(os.sched_getaffinity(0))
-
-
-#: ``registration.online.threads=0``'s threads: OpenMP's default as the process started, before ``semmap run``
-#: sets ``OMP_NUM_THREADS=1`` for Open3D (``semmap.pipeline.openmp_threads``).
-DEFAULT_THREADS = default_threads()
 
 
 def per_point_threads(online: OnlineConfig) -> int:

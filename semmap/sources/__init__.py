@@ -16,6 +16,7 @@ from pathlib import Path
 from semmap.errors import InputError
 from semmap.sources.sequence import load_sequence
 from semmap.sources.spec import SceneSpec
+from semmap.sources.ahead import render_ahead
 from semmap.sources.synthetic.cache import FrameCache, cached, job_key
 from semmap.sources.synthetic.generate import RenderJob, job_frames
 from semmap.sources.tum import bundled_tum_cabinet_dir, load_tum_sequence
@@ -40,10 +41,11 @@ def _open_synthetic(spec: SceneSpec, path, sensor, seed: int, max_frames: int | 
     job = RenderJob(scene=spec, seed=seed, **({"path": path} if path is not None else {}),
                     **({"sensor": sensor} if sensor is not None else {}))
     scene, robot_path, render = job_frames(job)
-    if cache is not None and cache.enabled:
-        render = cached(render, FrameCache(cache, job_key(job)))
-    n = len(robot_path.camera_poses)
-    return FrameSource(spec.name, min(n, max_frames or n), render, scene.ground_truth)
+    n = min(len(robot_path.camera_poses), max_frames or len(robot_path.camera_poses))
+    store = FrameCache(cache, job_key(job)) if cache is not None and cache.enabled else None
+    missing = [i for i in range(n) if store is None or not store.has(i)]
+    ahead = render_ahead(job, missing, cache.workers, store and store.folder) if cache is not None else None
+    return FrameSource(spec.name, n, cached(render, store, ahead), scene.ground_truth)
 
 
 def _open_tum(spec: SceneSpec, path, sensor, seed: int, max_frames: int | None, cache) -> FrameSource:
@@ -81,7 +83,9 @@ def open_source(spec: SceneSpec, path=None, sensor=None, seed: int = 0, max_fram
                 cache=None) -> FrameSource:
     """The frames of ``spec``; ``path``, ``sensor`` and ``seed`` drive the synthetic kinds.
 
-    ``cache`` (a ``FrameCacheConfig``) keeps the synthetic kinds' rendered frames on disk; None renders them all.
+    ``cache`` (a ``FrameCacheConfig``) keeps the synthetic kinds' rendered frames on disk and says how many worker
+    processes render them ahead of the caller (``semmap.sources.ahead``); None renders them all in this
+    process.
     """
     check_scene_kind(spec)
     return SOURCES[spec.kind](spec, path, sensor, seed, max_frames, cache)

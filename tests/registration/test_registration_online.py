@@ -79,7 +79,7 @@ def test_the_poses_do_not_depend_on_the_per_point_threads(frames):
 
 
 def test_per_point_threads_default_to_openmps():
-    from semmap.registration.online import DEFAULT_THREADS, default_threads
+    from semmap.threads import DEFAULT_THREADS, default_threads
 
     assert default_threads({"OMP_NUM_THREADS": "3"}) == 3
     assert default_threads({}) == len(os.sched_getaffinity(0))

@@ -46,6 +46,40 @@ def test_a_second_open_reads_every_frame_from_the_cache_and_renders_none(tmp_pat
     assert_same(first, frames(config))
 
 
+def test_frames_rendered_ahead_by_workers_are_those_rendered_in_process_and_are_cached(tmp_path, monkeypatch):
+    config = FrameCacheConfig(dir=str(tmp_path), render_workers=2)
+    source = open_source(SceneSpec(), PathConfig(max_frames=24), SMALL, cache=config)
+    assert source.frame.ahead is not None
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("a frame rendered ahead was rendered by the run")
+
+    with monkeypatch.context() as patch:   # the run's own renderer: the workers are other processes
+        patch.setattr(Renderer, "frame", no_render)
+        ahead = [source.frame(i) for i in range(source.n_frames)]
+    assert_same(ahead, frames(None, n=24))
+    monkeypatch.setattr(Renderer, "frame", no_render)
+    assert_same(ahead, frames(config, n=24))   # the workers stored every frame
+
+
+def test_a_frame_asked_out_of_turn_or_a_stopped_worker_leaves_the_rest_to_the_run(tmp_path, caplog):
+    expected = frames(None, n=24)
+    for case in ("out of turn", "worker stopped"):
+        config = FrameCacheConfig(dir=str(tmp_path / case.replace(" ", "_")), render_workers=2)
+        source = open_source(SceneSpec(), PathConfig(max_frames=24), SMALL, cache=config)
+        order = list(range(24))
+        if case == "out of turn":
+            order = [5, *range(5), *range(6, 24)]
+        else:
+            source.frame(0)
+            source.frame.ahead._workers[1].kill()
+            order = order[1:]
+        with caplog.at_level("INFO", logger="semmap.sources.ahead"):
+            got = {i: source.frame(i) for i in order}
+        assert case in caplog.text
+        assert_same([got[i] for i in order], [expected[i] for i in order])
+
+
 def test_a_changed_seed_or_renderer_code_reads_no_stale_frames(tmp_path, monkeypatch):
     config = FrameCacheConfig(dir=str(tmp_path))
     frames(config, seed=0)

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from semmap.threads import DEFAULT_THREADS
 from semmap.types import Frame, Intrinsics
 
 log = logging.getLogger(__name__)
@@ -38,7 +39,8 @@ _PACKAGE = Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class FrameCacheConfig:
-    """Where rendered frames are kept (``frame_cache.*``); ``enabled=false`` renders every frame."""
+    """Where rendered frames are kept (``frame_cache.*``); ``enabled=false`` renders every frame. Also how many
+    processes render them."""
 
     #: Keep and reuse rendered frames.
     enabled: bool = True
@@ -46,10 +48,25 @@ class FrameCacheConfig:
     dir: str = "outputs/cache/frames"
     #: The cache's bound, GB: older entries (one per render job) are deleted past it.
     max_gb: float = 20.0
+    #: Worker processes that render the frames not yet cached ahead of the run, in order, while it registers
+    #: the earlier ones (``semmap.sources.ahead``); 0 renders every frame in the run's own process,
+    #: -1 takes one worker per core OpenMP takes by default (``semmap.threads``), none in a sweep's one-core job.
+    #: The frames are the same either way.
+    render_workers: int = -1
 
     def __post_init__(self) -> None:
         if self.max_gb <= 0:
             raise ValueError(f"frame_cache.max_gb must be > 0, got {self.max_gb!r}")
+        if self.render_workers < -1:
+            raise ValueError(f"frame_cache.render_workers must be -1 (one per core), 0 or more, got "
+                             f"{self.render_workers!r}")
+
+    @property
+    def workers(self) -> int:
+        """``render_workers`` resolved: -1 becomes ``DEFAULT_THREADS`` where that is more than one, else 0."""
+        if self.render_workers >= 0:
+            return self.render_workers
+        return DEFAULT_THREADS if DEFAULT_THREADS > 1 else 0
 
 
 def code_digest() -> str:
@@ -97,7 +114,11 @@ class FrameCache:
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="frame-cache")
 
     def _path(self, index: int) -> Path:
-        return self.folder / f"{index:06d}.npz"
+        return frame_path(self.folder, index)
+
+    def has(self, index: int) -> bool:
+        """Whether frame ``index`` is stored (it may still prove unreadable: ``get``)."""
+        return self._path(index).exists()
 
     def get(self, index: int) -> Frame | None:
         path = self._path(index)
@@ -123,25 +144,35 @@ class FrameCache:
         self._writer.submit(lambda: None).result()
 
     def _write(self, frame: Frame) -> None:
-        k = frame.intrinsics
-        arrays = {"index": np.asarray(frame.index), "timestamp": np.asarray(frame.timestamp), "rgb": frame.rgb,
-                  "depth": frame.depth, "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
-        for name in ("pose_gt", "pose_odom", "instance_ids", "class_ids"):
-            if getattr(frame, name) is not None:
-                arrays[name] = np.asarray(getattr(frame, name))
-        tmp = None
-        try:
-            fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{frame.index:06d}.", suffix=".tmp.npz")
-            with os.fdopen(fd, "wb") as out, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED,
-                                                             compresslevel=COMPRESS_LEVEL) as archive:
-                for name, array in arrays.items():
-                    with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
-                        np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
-            os.replace(tmp, self._path(frame.index))
-        except OSError as err:   # a full disk, or the entry pruned by another job: the run goes on uncached
-            log.warning("frame %d not cached in %s: %s", frame.index, self.folder, err)
-            if tmp is not None:
-                Path(tmp).unlink(missing_ok=True)
+        write_frame(self.folder, frame)
+
+
+def write_frame(folder: Path, frame: Frame) -> None:
+    """Store ``frame`` in the cache entry ``folder``, under a temporary name renamed into place (whole or not at all)."""
+    k = frame.intrinsics
+    arrays = {"index": np.asarray(frame.index), "timestamp": np.asarray(frame.timestamp), "rgb": frame.rgb,
+              "depth": frame.depth, "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
+    for name in ("pose_gt", "pose_odom", "instance_ids", "class_ids"):
+        if getattr(frame, name) is not None:
+            arrays[name] = np.asarray(getattr(frame, name))
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{frame.index:06d}.", suffix=".tmp.npz")
+        with os.fdopen(fd, "wb") as out, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED,
+                                                         compresslevel=COMPRESS_LEVEL) as archive:
+            for name, array in arrays.items():
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+        os.replace(tmp, frame_path(folder, frame.index))
+    except OSError as err:   # a full disk, or the entry pruned by another job: the run goes on uncached
+        log.warning("frame %d not cached in %s: %s", frame.index, folder, err)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+
+
+def frame_path(folder: Path, index: int) -> Path:
+    """Where a cache entry keeps frame ``index``."""
+    return folder / f"{index:06d}.npz"
 
 
 def _optional(data, name: str) -> np.ndarray | None:
@@ -168,16 +199,19 @@ def prune(root: Path, max_bytes: int, keep: Path) -> list[Path]:
     return removed
 
 
-def cached(render, cache: FrameCache):
-    """``render`` (frame index -> Frame) through ``cache``: a cached frame is read, a missing one rendered and stored."""
+def cached(render, cache: FrameCache | None, ahead=None):
+    """``render`` (frame index -> Frame) through ``ahead`` and ``cache``: a frame rendered ahead is taken (already
+    stored by its worker), else a cached frame is read, else the frame is rendered here and stored."""
 
     def frame(index: int) -> Frame:
-        hit = cache.get(index)
-        if hit is not None:
+        if ahead is not None and (taken := ahead.take(index)) is not None:
+            return taken
+        if cache is not None and (hit := cache.get(index)) is not None:
             return hit
         out = render(index)
-        cache.put(out)
+        if cache is not None:
+            cache.put(out)
         return out
 
-    frame.cache = cache
+    frame.cache, frame.ahead = cache, ahead
     return frame
