@@ -12,8 +12,8 @@ between rays (``tests/sources/test_frame_cache.py`` compares them bit for bit).
 Workers are new interpreters, not forks: the run may already hold Open3D's, OpenMP's and TBB's threads, which a
 forked child would inherit as locks held by threads that do not exist; and, unlike ``multiprocessing``'s spawn,
 a new interpreter does not import the caller's ``__main__``, so a script calling ``semmap.pipeline.run`` needs
-no ``if __name__ == "__main__"`` guard. Each worker takes the environment the run set (``OMP_NUM_THREADS=1``
-under ``deterministic=true``). A frame asked for out of turn, or a worker that stops, ends the rendering ahead:
+no ``if __name__ == "__main__"`` guard. Each worker runs its OpenMP and OpenBLAS loops on one thread
+(``WORKER_THREADS``). A frame asked for out of turn, or a worker that stops, ends the rendering ahead:
 the run renders the rest itself, as it would without workers.
 """
 
@@ -34,6 +34,9 @@ log = logging.getLogger(__name__)
 #: Fewer frames to render than this per worker are rendered in the run's own process: a worker's start (its
 #: imports and the scene) costs a few frames' time.
 MIN_FRAMES_PER_WORKER = 10
+#: A worker's environment is the run's with these: OpenMP and OpenBLAS on one thread, as the workers are the
+#: parallelism (threads spinning in each would contend for the cores the other workers and the run need).
+WORKER_THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
 class RenderAhead:
@@ -46,7 +49,8 @@ class RenderAhead:
         self._workers = []
         for w in range(workers):
             worker = subprocess.Popen([sys.executable, "-c", f"from {__name__} import work; work()"],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      env={**os.environ, **WORKER_THREADS})
             pickle.dump((job, self._next[w], None if folder is None else str(folder)), worker.stdin)
             worker.stdin.close()
             self._workers.append(worker)

@@ -148,7 +148,8 @@ class FrameCache:
 
 
 def write_frame(folder: Path, frame: Frame) -> None:
-    """Store ``frame`` in the cache entry ``folder``, under a temporary name renamed into place (whole or not at all)."""
+    """Store ``frame`` in the cache entry ``folder``, under a temporary name renamed into place (whole or not at
+    all)."""
     k = frame.intrinsics
     arrays = {"index": np.asarray(frame.index), "timestamp": np.asarray(frame.timestamp), "rgb": frame.rgb,
               "depth": frame.depth, "intrinsics": np.array([k.fx, k.fy, k.cx, k.cy, k.width, k.height], float)}
