@@ -15,8 +15,9 @@ from omegaconf import DictConfig, OmegaConf
 from semmap.changes import change_model_path
 from semmap.detection import model_files
 
-#: Config keys that do not change a run's results (left out of its config hash).
-COSMETIC = ("progress", "resume")
+#: Config keys that do not change a run's results (left out of its config hash): a cached or rendered-ahead frame
+#: is the frame rendered in the run's own process, so ``frame_cache.*`` is one of them.
+COSMETIC = ("progress", "resume", "frame_cache")
 
 
 def config_hash(cfg: DictConfig) -> str:

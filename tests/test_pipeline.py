@@ -261,6 +261,15 @@ def _job_config(overrides):
         return compose(config_name="config", overrides=overrides)
 
 
+def test_where_and_how_frames_are_rendered_and_cached_leaves_a_jobs_config_hash_unchanged():
+    from semmap.app import config_hash
+
+    base = config_hash(_job_config([]))
+    assert base == config_hash(_job_config(["frame_cache.render_workers=0", "frame_cache.dir=elsewhere",
+                                            "frame_cache.enabled=false", "progress=false"]))
+    assert base != config_hash(_job_config(["seed=1"]))
+
+
 def test_a_finished_run_counts_as_done_only_while_its_detector_weights_are_unchanged(tmp_path):
     """The resume check's config hash covers the contents of the weights a learned detector loads, so a
     retrained network reruns the jobs that used the old one; the path alone does not change it."""
