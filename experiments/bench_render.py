@@ -67,8 +67,7 @@ def main(argv: list[str] | None = None) -> int:
                                  cache=FrameCacheConfig(dir=cache, render_workers=workers))
             for i in range(source.n_frames):
                 source.frame(i)
-            if source.frame.cache is not None:
-                source.frame.cache.flush()
+            source.frame.cache.flush()
             ahead.append({"scene": "miniroom:1", "frames": source.n_frames, "render_workers": workers,
                           "wall_s": time.perf_counter() - start})
     table = pd.DataFrame(ahead)

@@ -39,8 +39,8 @@ import numpy as np
 import open3d as o3d
 import small_gicp
 
-from semmap.registration.base import Registrar, pose_difference
 from semmap.geometry import point_cloud
+from semmap.registration.base import Registrar, pose_difference
 from semmap.registration.clouds import MIN_POINTS, registration_points
 from semmap.registration.settings import OnlineConfig, RegistrationSettings
 from semmap.registration.variants import MIN_PLANE_SIGMA_M, fgr, fpfh, without_degenerate

@@ -44,7 +44,7 @@ def _open_synthetic(spec: SceneSpec, path, sensor, seed: int, max_frames: int | 
     n = min(len(robot_path.camera_poses), max_frames or len(robot_path.camera_poses))
     store = FrameCache(cache, job_key(job)) if cache is not None and cache.enabled else None
     missing = [i for i in range(n) if store is None or not store.has(i)]
-    ahead = render_ahead(job, missing, cache.workers, store and store.folder) if cache is not None else None
+    ahead = render_ahead(job, missing, cache.workers, None if store is None else store.folder) if cache is not None else None
     return FrameSource(spec.name, n, cached(render, store, ahead), scene.ground_truth)
 
 

@@ -25,6 +25,7 @@ import pickle
 import subprocess
 import sys
 import weakref
+from collections import deque
 from pathlib import Path
 
 from semmap.sources.synthetic.cache import write_frame
@@ -45,16 +46,15 @@ class RenderAhead:
 
     def __init__(self, job, indices: list[int], workers: int, folder: Path | None = None):
         self._turns = {index: position % workers for position, index in enumerate(indices)}
-        self._next = [indices[w::workers] for w in range(workers)]   # each worker's frames, in its order
+        self._next = [deque(indices[w::workers]) for w in range(workers)]   # each worker's frames still to come
         self._workers = []
         for w in range(workers):
             worker = subprocess.Popen([sys.executable, "-c", f"from {__name__} import work; work()"],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       env={**os.environ, **WORKER_THREADS})
-            pickle.dump((job, self._next[w], None if folder is None else str(folder)), worker.stdin)
+            pickle.dump((job, list(self._next[w]), None if folder is None else str(folder)), worker.stdin)
             worker.stdin.close()
             self._workers.append(worker)
-        self._next = [list(reversed(frames)) for frames in self._next]   # pop() gives each worker's next frame
         self._finalizer = weakref.finalize(self, _stop, self._workers)
         log.info("rendering %d frames in %d worker processes, ahead of the run", len(indices), workers)
 
@@ -64,11 +64,11 @@ class RenderAhead:
         w = self._turns.pop(index, None)
         if w is None or not self._workers:
             return None
-        if not self._next[w] or self._next[w][-1] != index:
+        if self._next[w][0] != index:
             log.info("frame %d asked for out of turn: the run renders the rest of its frames itself", index)
             self.close()
             return None
-        self._next[w].pop()
+        self._next[w].popleft()
         try:
             frame = pickle.load(self._workers[w].stdout)
         except (EOFError, OSError, pickle.UnpicklingError) as err:
